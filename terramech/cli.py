@@ -1,0 +1,326 @@
+"""The ``terramech`` command line.
+
+Every user error prints one line, ``terramech: error: ...``, naming the
+input, the allowed range and the value received, and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from terramech.soil import SOIL_NAMES, Soil
+from terramech.sweep import SWEEP_VARIABLES, sweep
+from terramech.tire import Tire
+from terramech.wheel import Mode, WheelState, solve_load
+
+__all__ = ["main"]
+
+#: Output keys of ``terramech wheel --json`` with their units.
+WHEEL_KEYS = {
+    "mode": "",
+    "load": "N",
+    "normal_load": "N",
+    "sinkage": "m",
+    "deflection": "m",
+    "critical_pressure": "Pa",
+    "tractive_force": "N",
+    "drawbar_pull": "N",
+    "torque": "N m",
+    "resistance": "N",
+    "converged": "",
+    "status": "",
+}
+
+
+#: Python argument names and the command-line flags that set them.
+_FLAGS = {
+    "load": "--load",
+    "moisture": "--moisture",
+    "slip": "--slip",
+    "ground_pressure": "--p-agp",
+    "radius": "--radius",
+    "width": "--width",
+    "rebound_ratio": "--rebound",
+}
+
+
+def _as_flag(message: str) -> str:
+    """Name the flag in a library message (``slip must ...`` -> ``--slip must``)."""
+    name, sep, rest = message.partition(" must ")
+    return f"{_FLAGS[name]}{sep}{rest}" if sep and name in _FLAGS else message
+
+
+class UsageError(ValueError):
+    """A user error the command line reports in one line (exit status 2)."""
+
+
+def _soil(args) -> Soil:
+    if args.soil == "michigan-sandy-loam":
+        return Soil.michigan_sandy_loam(args.moisture)
+    if args.moisture_given:
+        raise UsageError(
+            f"--moisture applies only to --soil michigan-sandy-loam; got --soil "
+            f"{args.soil}. Drop --moisture or choose michigan-sandy-loam."
+        )
+    return Soil.named(args.soil)
+
+
+def _tire(args, **override) -> Tire:
+    values = {
+        "radius": args.radius,
+        "width": args.width,
+        "ground_pressure": args.p_agp,
+        "slip": args.slip,
+        "rebound_ratio": args.rebound,
+    }
+    values.update(override)
+    return Tire(**values)
+
+
+def _state_record(state: WheelState, index=()) -> dict[str, object]:
+    from terramech.wheel import Status
+
+    record: dict[str, object] = {}
+    for key in WHEEL_KEYS:
+        if key == "mode":
+            record[key] = Mode(int(state.mode[index])).name.lower()
+        elif key == "status":
+            record[key] = Status(int(state.status[index])).name.lower()
+        elif key == "converged":
+            record[key] = bool(state.converged[index])
+        else:
+            record[key] = float(getattr(state, key)[index])
+    return record
+
+
+def _print_record(record: dict[str, object]) -> None:
+    width = max(map(len, record))
+    for key, value in record.items():
+        unit = WHEEL_KEYS.get(key, "")
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}  {text} {unit}".rstrip())
+
+
+def _print_table(rows: list[dict[str, object]], units: dict[str, str]) -> None:
+    if not rows:
+        return
+    keys = list(rows[0])
+    cells = [
+        [f"{r[k]:.5g}" if isinstance(r[k], float) else str(r[k]) for k in keys]
+        for r in rows
+    ]
+    heads = [f"{k} [{units[k]}]" if units.get(k) else k for k in keys]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(heads)]
+    print("  ".join(h.rjust(w) for h, w in zip(heads, widths, strict=True)))
+    for c in cells:
+        print("  ".join(v.rjust(w) for v, w in zip(c, widths, strict=True)))
+
+
+def _units(variable: str) -> dict[str, str]:
+    return {**WHEEL_KEYS, variable: SWEEP_VARIABLES[variable]}
+
+
+# --------------------------------------------------------------------------
+# Commands.
+
+
+def _cmd_wheel(args) -> int:
+    state = solve_load(args.load, _tire(args), _soil(args))
+    record = _state_record(state)
+    if args.json:
+        print(json.dumps(record))
+    else:
+        _print_record(record)
+    return 0
+
+
+def _sweep_values(args) -> np.ndarray:
+    if args.num < 2:
+        raise UsageError(
+            f"--num must be >= 2; got {args.num}. Give the number of points."
+        )
+    return np.linspace(args.start, args.stop, args.num)
+
+
+def _cmd_sweep(args) -> int:
+    values = _sweep_values(args)
+    soil = None if args.variable == "moisture" else _soil(args)
+    result = sweep(
+        args.variable,
+        values,
+        load=args.load,
+        moisture=args.moisture,
+        tire=_tire(args),
+        soil=soil,
+    )
+    rows = result.rows()
+    if args.json:
+        print(json.dumps({"variable": args.variable, "rows": rows}))
+    else:
+        _print_table(rows, _units(args.variable))
+    if args.plot:
+        from terramech.plots import plot_sweep
+
+        plot_sweep(result, args.plot)
+        if not args.json:
+            print(f"plot written to {args.plot}")
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    from terramech.plots import plot_demo
+
+    out = Path(args.out)
+    soil = Soil.michigan_sandy_loam(15.0)
+    tire = Tire()
+    loads = np.linspace(500.0, 20000.0, 40)
+    by_load = sweep("load", loads, tire=tire, soil=soil)
+    # Static wheel loads of the light- and heavy-cargo car (MODEL.md §8).
+    by_slip = [
+        sweep("slip", np.linspace(0.0, 1.0, 21), load=w, tire=tire, soil=soil)
+        for w in (4800.0, 10000.0)
+    ]
+    print("One wheel on Michigan sandy loam at 15 % moisture, slip 0.2, p_agp 200 kPa")
+    _print_table(by_load.rows()[::3], _units("load"))
+    for s in by_slip:
+        print(f"\nAgainst slip at W = {s.load[0]:.0f} N")
+        rows = [
+            {**r, "Fd/W": float(c)}
+            for r, c in zip(s.rows(), s.drawbar_pull_coefficient, strict=True)
+        ]
+        _print_table(rows[::2], {**_units("slip"), "Fd/W": "-"})
+    path = out / "wheel_sweep.png"
+    plot_demo(by_load, by_slip, path)
+    print(f"\nplot written to {path}")
+    return 0
+
+
+# --------------------------------------------------------------------------
+# The parser.
+
+
+def _add_wheel_options(p: argparse.ArgumentParser, *, load_required: bool) -> None:
+    p.add_argument(
+        "--load",
+        type=float,
+        required=load_required,
+        default=8000.0,
+        metavar="N",
+        help="wheel load W [N]" + ("" if load_required else " (default 8000)"),
+    )
+    p.add_argument(
+        "--moisture",
+        type=float,
+        default=None,
+        metavar="PCT",
+        help="moisture of Michigan sandy loam [%%], 0 to 30 (default 15)",
+    )
+    p.add_argument(
+        "--slip",
+        type=float,
+        default=0.2,
+        metavar="I",
+        help="slip ratio in [0, 1] (default 0.2)",
+    )
+    p.add_argument(
+        "--p-agp",
+        type=float,
+        default=200e3,
+        metavar="PA",
+        help="average ground pressure [Pa] (default 200000)",
+    )
+    p.add_argument(
+        "--radius",
+        type=float,
+        default=0.5,
+        metavar="M",
+        help="tire radius [m] (default 0.5)",
+    )
+    p.add_argument(
+        "--width",
+        type=float,
+        default=0.15,
+        metavar="M",
+        help="tire width [m] (default 0.15)",
+    )
+    p.add_argument(
+        "--rebound",
+        type=float,
+        default=0.0,
+        metavar="L",
+        help="soil rebound ratio in [0, 1] (default 0)",
+    )
+    p.add_argument(
+        "--soil",
+        choices=SOIL_NAMES,
+        default="michigan-sandy-loam",
+        help="soil (default michigan-sandy-loam)",
+    )
+    p.add_argument(
+        "--json", action="store_true", help="print one JSON object (SI units)"
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``terramech``."""
+    parser = argparse.ArgumentParser(
+        prog="terramech",
+        description="Traction of off-road vehicles on deformable soil (Bekker, "
+        "Janosi-Hanamoto; Li & Sandu 2007). All inputs and outputs in SI units.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "wheel",
+        help="one wheel for a given load: mode, sinkage, forces, torque",
+        description="The single-wheel calculation for a given load.",
+    )
+    _add_wheel_options(p, load_required=True)
+    p.set_defaults(func=_cmd_wheel)
+
+    p = sub.add_parser(
+        "sweep",
+        help="one wheel over a range of slip, load or moisture",
+        description="Evaluate one wheel over a range of one variable; print a table "
+        "and optionally save a plot.",
+    )
+    p.add_argument("variable", choices=list(SWEEP_VARIABLES), help="what to vary")
+    p.add_argument(
+        "--start", type=float, required=True, help="first value (SI; moisture in %%)"
+    )
+    p.add_argument("--stop", type=float, required=True, help="last value")
+    p.add_argument("--num", type=int, default=21, help="number of values (default 21)")
+    p.add_argument("--plot", metavar="FILE.png", help="save a plot to this PNG")
+    _add_wheel_options(p, load_required=False)
+    p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser(
+        "demo",
+        help="the built-in default study (a wheel-soil sweep)",
+        description="Run the built-in default study and save its plots.",
+    )
+    p.add_argument("--out", default="demo", help="output folder (default ./demo)")
+    p.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if hasattr(args, "moisture"):
+        args.moisture_given = args.moisture is not None
+        if args.moisture is None:
+            args.moisture = 15.0
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except ValueError as error:  # user input: one line, no traceback
+        print(f"terramech: error: {_as_flag(str(error))}", file=sys.stderr)
+        return 2
