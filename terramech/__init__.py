@@ -36,6 +36,50 @@ from terramech.wheel import (
 
 __version__ = "0.1.0"
 
+# The car, the terrain and the scenarios import MuJoCo; they load on first
+# use so that ``import terramech`` stays light and MUJOCO_GL can still be set
+# before MuJoCo is imported (PEP 562 module __getattr__).
+_LAZY = {
+    "terramech.vehicle": ("DAMPERS", "GRAVITY", "WHEELS", "Vehicle", "apply_vehicle"),
+    "terramech.terrain": (
+        "DEFAULT_RESOLUTION", "Bump", "Bumps", "Flat", "Heightfield", "KarhunenLoeve",
+        "Sinusoidal", "Stochastic", "apply_heightfield", "heightfield",
+        "karhunen_loeve", "sample", "write_heightfield",
+    ),
+    "terramech.car": (
+        "CarResult", "Coupling", "Ground", "RigidGround", "Run", "SimulationError",
+        "SoilGround", "coupled_control", "coupling_forces", "load_model", "place_car",
+        "rest_pose", "rest_state", "run_heightfield", "simulate",
+        "wheel_terrain_heights",
+    ),
+    "terramech.ode": ("ODE_METHODS", "mass_stiffness", "simulate_ode"),
+    "terramech.scenario": (
+        "BUILTIN_SCENARIOS", "Scenario", "ScenarioError", "SoilSpec", "load_scenario",
+        "parse_scenario",
+    ),
+    "terramech.runner": ("ground_of", "run_scenario"),
+    "terramech.results": ("WHEEL_LABELS", "summary", "to_dataset", "write_results"),
+    "terramech.compare": ("compare_ode", "dof_errors", "write_comparison"),
+}  # fmt: skip
+_LAZY_NAMES = {name: module for module, names in _LAZY.items() for name in names}
+
+
+def __getattr__(name: str):
+    """Load the MuJoCo-backed parts of the API on first use."""
+    module = _LAZY_NAMES.get(name)
+    if module is None:
+        raise AttributeError(f"module 'terramech' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
+
 __all__ = [
     "DEFAULT_RTOL",
     "MOISTURE_RANGE",
@@ -60,4 +104,5 @@ __all__ = [
     "solve_gap",
     "solve_load",
     "sweep",
+    *_LAZY_NAMES,
 ]

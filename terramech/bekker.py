@@ -205,17 +205,37 @@ def broadcast_shape(x: ArrayLike, tire: Tire, soil: Soil) -> tuple[int, ...]:
         ) from None
 
 
+#: Recently flattened parameters, keyed by the identity of the (immutable)
+#: tire and soil: a car stepping thousands of times flattens them once.
+_FLAT_CACHE: dict[tuple, tuple[Tire, Soil, WheelSoil]] = {}
+_FLAT_CACHE_SIZE = 32
+
+
 def flatten(shape: tuple[int, ...], tire: Tire, soil: Soil) -> WheelSoil:
     """Broadcast tire and soil to ``shape`` and flatten (see :class:`WheelSoil`).
 
     ``shape`` must be the full broadcast shape (:func:`broadcast_shape`).
+    Tires and soils are frozen and their arrays read-only, so the result is
+    cached by their identity (the cache holds them, so an id is never
+    reused while cached).
 
     Raises:
         ValueError: if ``kc / b + kphi`` or
             ``kc + b kphi`` is not positive (the soil would carry no load).
     """
+    key = (tuple(shape), id(tire), id(soil))
+    hit = _FLAT_CACHE.get(key)
+    if hit is not None and hit[0] is tire and hit[1] is soil:
+        return hit[2]
+    ws = _flatten(tuple(shape), tire, soil)
+    if len(_FLAT_CACHE) >= _FLAT_CACHE_SIZE:
+        _FLAT_CACHE.pop(next(iter(_FLAT_CACHE)))
+    _FLAT_CACHE[key] = (tire, soil, ws)
+    return ws
+
+
+def _flatten(full: tuple[int, ...], tire: Tire, soil: Soil) -> WheelSoil:
     fields = _fields(tire, soil)
-    full = tuple(shape)
     flat = {
         k: np.broadcast_to(np.asarray(v, dtype=float), full).ravel()
         for k, v in fields.items()
@@ -228,6 +248,12 @@ def flatten(shape: tuple[int, ...], tire: Tire, soil: Soil) -> WheelSoil:
             f"width; got min {float(np.min(k)):.6g} and {float(np.min(kbk)):.6g}. "
             "Check kc, kphi and the width."
         )
+    for value in flat.values():
+        value.setflags(write=False)
+    k.setflags(write=False)
+    kbk.setflags(write=False)
+    tan_phi = np.tan(flat["phi"])
+    tan_phi.setflags(write=False)
     return WheelSoil(
         R=flat["R"],
         b=flat["b"],
@@ -238,6 +264,6 @@ def flatten(shape: tuple[int, ...], tire: Tire, soil: Soil) -> WheelSoil:
         kbk=kbk,
         n=flat["n"],
         c=flat["c"],
-        tan_phi=np.tan(flat["phi"]),
+        tan_phi=tan_phi,
         K=flat["K"],
     )

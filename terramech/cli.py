@@ -198,6 +198,78 @@ def _cmd_demo(args) -> int:
     path = out / "wheel_sweep.png"
     plot_demo(by_load, by_slip, path)
     print(f"\nplot written to {path}")
+
+    from terramech.results import write_results
+    from terramech.runner import run_scenario
+    from terramech.scenario import load_scenario
+
+    scenario = load_scenario(f"builtin:{args.scenario}")
+    print(f"\nThe car: builtin:{scenario.name} ({scenario.run.duration:g} s) ...")
+    result, wall = run_scenario(scenario)
+    paths = write_results(out / scenario.name, result, scenario, wall_time_s=wall)
+    from terramech.results import summary
+
+    fractions = summary(result, scenario, wall_time_s=wall)["mode_fraction"]["FL"]
+    shares = ", ".join(f"{k} {v:.0%}" for k, v in fractions.items())
+    print(f"front-left wheel modes: {shares}; {wall:.1f} s wall time")
+    for p in paths.values():
+        print(f"  {p}")
+    return 0 if result.complete else 1
+
+
+def _cmd_scenarios(args) -> int:
+    from terramech.scenario import BUILTIN_SCENARIOS
+
+    width = max(map(len, BUILTIN_SCENARIOS))
+    for name, (description, _) in BUILTIN_SCENARIOS.items():
+        print(f"builtin:{name:<{width}}  {description}")
+    return 0
+
+
+def _cmd_run(args) -> int:
+    from terramech.results import write_results
+    from terramech.runner import run_scenario
+    from terramech.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)  # refused before anything is written
+    result, wall = run_scenario(scenario)
+    paths = write_results(args.out, result, scenario, wall_time_s=wall)
+    if not args.quiet:
+        steps = result.time.size - 1
+        print(f"{scenario.name}: {steps} steps in {wall:.2f} s; wrote")
+        for path in paths.values():
+            print(f"  {path}")
+    if not result.complete:
+        print(
+            f"terramech: error: the run stopped early and is marked incomplete in "
+            f"{paths['results']}: {result.message}",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def _cmd_compare_ode(args) -> int:
+    from terramech.compare import compare_ode, write_comparison
+    from terramech.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    mj, ode, report = compare_ode(scenario)
+    paths = write_comparison(args.out, mj, ode, report)
+    print(
+        f"{scenario.name}: MuJoCo {report['wall_time_mujoco_s']:.2f} s, ODE "
+        f"{report['wall_time_ode_s']:.2f} s"
+    )
+    for dof, e in report["per_dof"].items():
+        print(
+            f"  {dof:<10} max |diff| {e['max_abs_error']:.3e}  "
+            f"/ peak-to-peak {e['relative_error']:.2%}"
+        )
+    print(
+        f"max_relative_error {report['max_relative_error']:.2%} ({report['worst_dof']})"
+    )
+    for p in paths.values():
+        print(f"  {p}")
     return 0
 
 
@@ -301,11 +373,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_sweep)
 
     p = sub.add_parser(
+        "scenarios", help="list the built-in scenarios",
+        description="List the built-in scenarios (run one with builtin:NAME).",
+    )  # fmt: skip
+    p.set_defaults(func=_cmd_scenarios)
+
+    p = sub.add_parser(
+        "run", help="run a deterministic car scenario (TOML file or builtin:NAME)",
+        description="Drive the MuJoCo car through a scenario and write results.nc, "
+        "summary.json and plots into --out.",
+    )  # fmt: skip
+    p.add_argument("scenario", help="a scenario TOML file, or builtin:NAME")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser(
+        "compare-ode", help="run a scenario with MuJoCo and the hand-coded ODE",
+        description="Run a scenario with the MuJoCo car and the hand-coded 7-DOF "
+        "ODE; write ode_comparison.json (per DOF max |diff| and over peak-to-peak, "
+        "max_relative_error) and a plot overlaying the two.",
+    )  # fmt: skip
+    p.add_argument("scenario", help="a scenario TOML file, or builtin:NAME")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=_cmd_compare_ode)
+
+    p = sub.add_parser(
         "demo",
         help="the built-in default study (a wheel-soil sweep)",
         description="Run the built-in default study and save its plots.",
     )
     p.add_argument("--out", default="demo", help="output folder (default ./demo)")
+    p.add_argument(
+        "--scenario", default="set-c-heavy-20",
+        help="built-in car scenario to run (default set-c-heavy-20)",
+    )  # fmt: skip
     p.set_defaults(func=_cmd_demo)
     return parser
 

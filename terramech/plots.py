@@ -136,3 +136,100 @@ def plot_demo(load_sweep: Sweep, slip_sweeps: Sequence[Sweep], path: str | os.Pa
         ax.grid(alpha=0.3)
     fig.suptitle(f"One wheel on {load_sweep.soil_name}")
     _save(fig, path)
+
+
+def plot_chassis(ds, path: str | os.PathLike) -> None:
+    """Chassis response of a run: heave, pitch, roll and the four bounces.
+
+    Args:
+        ds: a results dataset (:func:`terramech.results.to_dataset`).
+        path: the PNG file (written atomically).
+    """
+    t = ds["time"].values
+    fig, axes = plt.subplots(
+        2, 2, figsize=(11, 7), sharex=True, constrained_layout=True
+    )
+    axes[0, 0].plot(t, ds["heave"].values * 1e3)
+    axes[0, 0].set_ylabel("heave z2 [mm]")
+    axes[0, 1].plot(t, np.degrees(ds["pitch"].values))
+    axes[0, 1].set_ylabel("pitch [deg], + nose down")
+    axes[1, 0].plot(t, np.degrees(ds["roll"].values))
+    axes[1, 0].set_ylabel("roll [deg], + left up")
+    for k, wheel in enumerate(ds["wheel"].values):
+        axes[1, 1].plot(t, ds["bounce"].values[:, k] * 1e3, label=str(wheel))
+    axes[1, 1].set_ylabel("wheel-centre height Z [mm]")
+    axes[1, 1].legend(ncol=4)
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"Chassis response: {ds.attrs.get('scenario_name', '')}")
+    _save(fig, path)
+
+
+def plot_wheel(ds, path: str | os.PathLike, wheel: str = "FL") -> None:
+    """One wheel's forces and mode over time.
+
+    Args:
+        ds: a results dataset.
+        path: the PNG file (written atomically).
+        wheel: FL, FR, RL or RR.
+    """
+    w = ds.sel(wheel=wheel)
+    t = ds["time"].values
+    fig, axes = plt.subplots(
+        3, 2, figsize=(11, 9), sharex=True, constrained_layout=True
+    )
+    panels = [
+        ("wheel_load", 1e-3, "tire load W [kN]"),
+        ("sinkage", 1e3, "sinkage z0 [mm]"),
+        ("tractive_force", 1e-3, "tractive force F [kN]"),
+        ("drawbar_pull", 1e-3, "drawbar pull Fd [kN]"),
+        ("torque", 1e-3, "torque T [kN m]"),
+    ]
+    for ax, (name, scale, label) in zip(axes.flat, panels, strict=False):
+        ax.plot(t, w[name].values * scale, color="k", lw=1)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    ax = axes.flat[5]
+    mode = w["mode"].values
+    for m, color in MODE_COLORS.items():
+        on = mode == m
+        if np.any(on):
+            ax.scatter(t[on], mode[on], s=4, color=color, label=m.name.lower())
+    ax.set_yticks([m.value for m in Mode], [m.name.lower() for m in Mode])
+    ax.set_ylabel("mode")
+    ax.grid(alpha=0.3)
+    for ax in axes[2]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"Wheel {wheel}: {ds.attrs.get('scenario_name', '')}")
+    _save(fig, path)
+
+
+def plot_comparison(mj, ode, path: str | os.PathLike, title: str = "") -> None:
+    """Overlay the seven DOF of a MuJoCo run and an ODE run.
+
+    Args:
+        mj: the MuJoCo :class:`~terramech.car.CarResult`.
+        ode: the ODE :class:`~terramech.car.CarResult`.
+        path: the PNG file (written atomically).
+        title: a title.
+    """
+    a, b = mj.dofs(), ode.dofs()
+    fig, axes = plt.subplots(
+        4, 2, figsize=(11, 11), sharex=True, constrained_layout=True
+    )
+    for ax, name in zip(axes.flat, a, strict=False):
+        scale, unit = (
+            (1e3, "mm") if name != "pitch" and name != "roll" else (57.29578, "deg")
+        )
+        ax.plot(mj.time, a[name] * scale, label="MuJoCo", lw=1.5)
+        ax.plot(ode.time, b[name] * scale, "--", label="ODE", lw=1.2)
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend()
+    axes.flat[-1].axis("off")
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.suptitle(f"MuJoCo against the hand-coded ODE: {title}")
+    _save(fig, path)

@@ -449,10 +449,13 @@ def solve_gap(
     sub, gi, ki = ws.take(on), g[on], k1[on]
     hi = np.minimum(gi, sub.R)
     warm = _warm(warm_start, "rigid_sinkage", shape)
-    x0 = _series_guess(gi, ki, sub)
-    if warm is not None:
-        w = warm[on]
-        x0 = np.where((w > 0.0) & (w < hi), w, x0)
+    if warm is None:
+        x0 = _series_guess(gi, ki, sub)
+    else:
+        x0 = warm[on].copy()
+        cold = ~((x0 > 0.0) & (x0 < hi))
+        if np.any(cold):
+            x0[cold] = _series_guess(gi[cold], ki[cold], sub.take(np.flatnonzero(cold)))
 
     def evaluate(z, a):
         return rigid_forces(z, sub.take(a), quadrature_points)

@@ -118,10 +118,15 @@ def test_sweep_json_over_moisture(capsys):
     )
 
 
-def test_demo_writes_its_plot(tmp_path, capsys):
-    assert main(["demo", "--out", str(tmp_path)]) == 0
+def test_demo_writes_its_plots(tmp_path, capsys):
+    # The shortest built-in car scenario keeps the suite fast; `make demo`
+    # runs set-c-heavy-20 through the same code.
+    assert main(["demo", "--out", str(tmp_path), "--scenario", "flat-rest"]) == 0
     assert (tmp_path / "wheel_sweep.png").stat().st_size > 10_000
-    assert "Michigan sandy loam" in capsys.readouterr().out
+    for name in ("results.nc", "summary.json", "chassis.png", "wheel_fl.png"):
+        assert (tmp_path / "flat-rest" / name).is_file(), name
+    out = capsys.readouterr().out
+    assert "Michigan sandy loam" in out and "front-left wheel modes" in out
 
 
 def test_help_and_python_dash_m():
