@@ -205,8 +205,10 @@ def _cmd_demo(args) -> int:
 
     scenario = load_scenario(f"builtin:{args.scenario}")
     print(f"\nThe car: builtin:{scenario.name} ({scenario.run.duration:g} s) ...")
-    result, wall = run_scenario(scenario)
-    paths = write_results(out / scenario.name, result, scenario, wall_time_s=wall)
+    result, wall, terrain = run_scenario(scenario)
+    paths = write_results(
+        out / scenario.name, result, scenario, wall_time_s=wall, terrain=terrain
+    )
     from terramech.results import summary
 
     fractions = summary(result, scenario, wall_time_s=wall)["mode_fraction"]["FL"]
@@ -232,11 +234,16 @@ def _cmd_run(args) -> int:
     from terramech.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)  # refused before anything is written
-    result, wall = run_scenario(scenario)
-    paths = write_results(args.out, result, scenario, wall_time_s=wall)
+    result, wall, terrain = run_scenario(scenario)
+    paths = write_results(args.out, result, scenario, wall_time_s=wall, terrain=terrain)
     if not args.quiet:
         steps = result.time.size - 1
         print(f"{scenario.name}: {steps} steps in {wall:.2f} s; wrote")
+        if "kl_variance_share" in terrain:
+            print(
+                f"  random field: {terrain['kl_terms']} KL terms keep "
+                f"{terrain['kl_variance_share']:.1%} of its variance on this grid"
+            )
         for path in paths.values():
             print(f"  {path}")
     if not result.complete:

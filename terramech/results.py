@@ -111,13 +111,20 @@ def to_dataset(result: CarResult, scenario: Scenario, *, wall_time_s: float = 0.
     return ds
 
 
-def summary(result: CarResult, scenario: Scenario, *, wall_time_s: float) -> dict:
+def summary(
+    result: CarResult,
+    scenario: Scenario,
+    *,
+    wall_time_s: float,
+    terrain: dict | None = None,
+) -> dict:
     """The run in a few numbers (``summary.json``).
 
     Keys: ``scenario``, ``complete``, ``message``, ``wall_time_s``, ``steps``
     (time steps simulated), ``duration_s``, ``mode_fraction`` (per wheel, the
-    share of recorded steps in each mode), and per wheel the peak tire load
-    and sinkage.
+    share of recorded steps in each mode), per wheel the peak tire load
+    and sinkage, and ``terrain`` (as given: for a random field it holds the
+    share of variance its KL terms keep).
     """
     mode = np.asarray(result.wheel.mode)
     n = max(mode.shape[0], 1)
@@ -139,6 +146,7 @@ def summary(result: CarResult, scenario: Scenario, *, wall_time_s: float) -> dic
         "mode_fraction": fractions,
         "peak_wheel_load_N": _per_wheel(load),
         "peak_sinkage_m": _per_wheel(sinkage),
+        "terrain": terrain or {},
     }
 
 
@@ -149,7 +157,12 @@ def _per_wheel(values: np.ndarray) -> dict[str, float]:
 
 
 def write_results(
-    out: str | os.PathLike, result: CarResult, scenario: Scenario, *, wall_time_s: float
+    out: str | os.PathLike,
+    result: CarResult,
+    scenario: Scenario,
+    *,
+    wall_time_s: float,
+    terrain: dict | None = None,
 ) -> dict[str, Path]:
     """Write ``results.nc``, ``summary.json`` and the plots into ``out``.
 
@@ -173,7 +186,11 @@ def write_results(
         ds.to_netcdf(tmp, engine="netcdf4")
     write_text(
         paths["summary"],
-        json.dumps(summary(result, scenario, wall_time_s=wall_time_s), indent=2) + "\n",
+        json.dumps(
+            summary(result, scenario, wall_time_s=wall_time_s, terrain=terrain),
+            indent=2,
+        )
+        + "\n",
     )
     plot_chassis(ds, paths["chassis"])
     plot_wheel(ds, paths["wheel"], wheel="FL")

@@ -185,3 +185,47 @@ def test_scenarios_command_lists_the_builtins(capsys):
     out = capsys.readouterr().out
     for name in BUILTIN_SCENARIOS:
         assert f"builtin:{name}" in out
+
+
+def test_stochastic_run_reports_the_kl_variance_share(tmp_path, capsys):
+    scenario = tmp_path / "field.toml"
+    scenario.write_text(
+        '[terrain]\nkind = "stochastic"\nmean = "flat"\nkl_terms = 4\nseed = 3\n'
+        "[run]\nduration = 0.1\nspeed = 10\n"
+    )
+    assert main(["run", str(scenario), "--out", str(tmp_path / "out")]) == 0
+    assert "KL terms keep" in capsys.readouterr().out
+    info = json.loads((tmp_path / "out" / "summary.json").read_text())["terrain"]
+    assert info["kind"] == "stochastic" and info["kl_terms"] == 4
+    # Four terms of a 2 m x 1 m correlated field on a grid tens of metres
+    # long keep a small but non-zero share of its variance.
+    assert 0.0 < info["kl_variance_share"] < 1.0
+
+
+def test_compare_ode_writes_the_report(tmp_path, capsys):
+    scenario = tmp_path / "heavy.toml"
+    scenario.write_text(
+        "[vehicle]\ncargo_mass = 2000\n[run]\nspeed = 20\nduration = 0.4\n"
+    )
+    out = tmp_path / "cmp"
+    assert main(["compare-ode", str(scenario), "--out", str(out)]) == 0
+    report = json.loads((out / "ode_comparison.json").read_text())
+    dofs = {
+        "heave",
+        "pitch",
+        "roll",
+        "bounce_fl",
+        "bounce_fr",
+        "bounce_rl",
+        "bounce_rr",
+    }
+    assert set(report["per_dof"]) == dofs
+    for e in report["per_dof"].values():
+        assert e["relative_error"] == pytest.approx(
+            e["max_abs_error"] / e["peak_to_peak"]
+        )
+    worst = max(e["relative_error"] for e in report["per_dof"].values())
+    assert report["max_relative_error"] == worst
+    # The bound: MuJoCo within 2 % of the ODE's peak-to-peak.
+    assert report["max_relative_error"] < 0.02
+    assert (out / "ode_comparison.png").read_bytes()[:4] == b"\x89PNG"
