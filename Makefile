@@ -9,9 +9,28 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint install clean
 
+# Debian packages for offscreen rendering (EGL on Mesa; OSMesa as fall-back).
+SYSTEM_PKGS := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa6
+SYSTEM_STAMP := $(VENV)/.system
+
 install: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(SYSTEM_STAMP):
+	@if command -v dpkg-query >/dev/null 2>&1; then \
+	  missing=""; \
+	  for p in $(SYSTEM_PKGS); do \
+	    dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	  done; \
+	  if [ -n "$$missing" ]; then \
+	    echo "make: installing Debian packages for offscreen rendering:$$missing" >&2; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing; \
+	  fi; \
+	else \
+	  echo "make: not a Debian system; install EGL (Mesa) or OSMesa yourself for rendering" >&2; \
+	fi
+	@mkdir -p $(VENV) && touch $@
+
+$(STAMP): pyproject.toml $(SYSTEM_STAMP)
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV) || { \
 	  echo "make: '$(PYTHON) -m venv' failed; installing Debian's python3-venv" >&2; \
 	  apt-get update -qq && apt-get install -y -qq python3-venv && $(PYTHON) -m venv $(VENV); }

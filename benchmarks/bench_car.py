@@ -7,7 +7,8 @@ For a run of Set C heavy cargo at 20 m/s (5 s; 1 s with ``--quick``):
 1. a bare ``mj_step`` loop of the same compiled model (springs and dampers
    only, no soil, no Python forces) against the coupled step
    (``terramech.car.simulate``: mj_step1, four wheels solved, forces,
-   mj_step2): ``coupled_over_bare_step``;
+   mj_step2): ``coupled_over_bare_step``, with the wheels from the table
+   (the default) and from the direct root finds (``table_speedup_vs_direct``);
 2. the MuJoCo run against the hand-coded ODE (``solve_ivp`` RK45, rtol 1e-6)
    of the same scenario: ``mujoco_speedup_vs_ode``, with the worst DOF
    difference between the two (relative to peak-to-peak) to show they
@@ -19,6 +20,7 @@ Ratios measured in one run; the machine is shared and noisy.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 
@@ -58,6 +60,11 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     coupled_total = time.perf_counter() - start
     coupled = coupled_total / run.n_steps
 
+    direct_ground = dataclasses.replace(ground, method="direct")
+    start = time.perf_counter()
+    simulate(hf, vehicle=scenario.vehicle, ground=direct_ground, run=run)
+    direct = (time.perf_counter() - start) / run.n_steps
+
     start = time.perf_counter()
     ode = simulate_ode(hf, vehicle=scenario.vehicle, ground=ground, run=run)
     ode_total = time.perf_counter() - start
@@ -68,6 +75,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         "bare_step_us": bare * 1e6,
         "coupled_step_us": coupled * 1e6,
         "coupled_over_bare_step": coupled / bare,
+        "coupled_direct_step_us": direct * 1e6,
+        "table_speedup_vs_direct": direct / coupled,
         "mujoco_run_s": coupled_total,
         "ode_run_s": ode_total,
         "mujoco_speedup_vs_ode": ode_total / coupled_total,
@@ -77,6 +86,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     print(f"  bare mj_step        {figures['bare_step_us']:10.1f} us/step")
     print(f"  coupled step        {figures['coupled_step_us']:10.1f} us/step")
     print(f"  coupled / bare      {figures['coupled_over_bare_step']:10.1f} x")
+    print(f"  coupled, direct     {figures['coupled_direct_step_us']:10.1f} us/step")
+    print(f"  table / direct      {figures['table_speedup_vs_direct']:10.1f} x faster")
     print(f"  MuJoCo run          {coupled_total:10.2f} s")
     print(f"  ODE run (RK45 1e-6) {ode_total:10.2f} s")
     print(f"  ODE / MuJoCo        {figures['mujoco_speedup_vs_ode']:10.2f} x")

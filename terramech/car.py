@@ -63,8 +63,10 @@ from terramech.wheel import (
     solve_gap,
     solve_load,
 )
+from terramech.wheel_table import WheelTable
 
 __all__ = [
+    "GROUND_METHODS",
     "CarResult",
     "Coupling",
     "Ground",
@@ -83,6 +85,9 @@ __all__ = [
     "wheel_terrain_heights",
 ]
 
+
+#: How :class:`SoilGround` solves the wheels: tabulated (fast) or directly.
+GROUND_METHODS = ("table", "direct")
 
 # --------------------------------------------------------------------------
 # Inputs.
@@ -146,24 +151,53 @@ class SoilGround:
         soil: the soil. Default Michigan sandy loam at 15 % moisture.
         tire: the tire (radius R, width b, p_agp, slip, rebound ratio).
         rtol: relative load tolerance of the wheel root finds.
+        method: ``"table"`` (default: the response tabulated against the gap,
+            :mod:`terramech.wheel_table`) or ``"direct"`` (root finds every
+            step: the reference, several times slower).
     """
 
     soil: Soil = field(default_factory=lambda: Soil.michigan_sandy_loam(15.0))
     tire: Tire = field(default_factory=Tire)
     rtol: float = DEFAULT_RTOL
+    method: str = "table"
+    _tables: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.method not in GROUND_METHODS:
+            raise ValueError(
+                f"method must be one of {', '.join(GROUND_METHODS)}; got "
+                f"{self.method!r}. 'table' is fast, 'direct' is the reference."
+            )
 
     def solve(
         self, gap: np.ndarray, tire_stiffness: ArrayLike, warm_start: WheelState | None
     ) -> WheelState:
-        """The wheel states for gaps [m] (section 4b), any shape."""
-        return solve_gap(
-            gap,
-            self.tire,
-            self.soil,
-            tire_stiffness,
-            warm_start=warm_start,
-            rtol=self.rtol,
-        )
+        """The wheel states for gaps [m] (section 4b), any shape.
+
+        ``method="direct"`` solves :func:`~terramech.wheel.solve_gap` every
+        call; ``"table"`` (the default) answers from a
+        :class:`~terramech.wheel_table.WheelTable` built on first use for
+        these tire-stiffness values (with the direct solve where the table
+        cannot be trusted), within about 1e-6 of the load of the direct solve.
+        """
+        if self.method == "direct":
+            return solve_gap(
+                gap, self.tire, self.soil, tire_stiffness, warm_start=warm_start,
+                rtol=self.rtol,
+            )  # fmt: skip
+        return self.table(tire_stiffness).solve(gap, warm_start)
+
+    def table(self, tire_stiffness: ArrayLike) -> WheelTable:
+        """The wheel table for these tire stiffnesses k1 [N/m] (cached)."""
+        k1 = np.asarray(tire_stiffness, dtype=float)
+        key = (k1.shape, k1.tobytes())
+        table = self._tables.get(key)
+        if table is None:
+            if len(self._tables) >= 4:
+                self._tables.pop(next(iter(self._tables)))
+            table = WheelTable.build(self.tire, self.soil, k1, rtol=self.rtol)
+            self._tables[key] = table
+        return table
 
     def rest_gap(
         self, load: np.ndarray, tire_stiffness: ArrayLike

@@ -223,7 +223,11 @@ def _solve_rigid_load(out, idx, W, ws, x0, rtol, points):
 
     def slope(z, v, a):
         # N grows like z^((2n + 1) / 2) (eq. 17 inverted).
-        return (2.0 * sub.n[a] + 1.0) / (2.0 * z) * np.maximum(v[0], 1e-12 * Wi[a])
+        return (
+            (2.0 * sub.n[a] + 1.0)
+            / (2.0 * np.maximum(z, 1e-15))
+            * np.maximum(v[0], 1e-12 * Wi[a])
+        )
 
     root = solve_increasing(
         evaluate,
@@ -252,19 +256,23 @@ def _solve_rigid_load(out, idx, W, ws, x0, rtol, points):
 
 
 def _solve_flexible(out, idx, W, N0, z0, ws, x0, rtol, points):
-    """Flexible tire given its load W > N0 = N_flex(0): N_flex(delta) = W."""
+    """Flexible tire given its load W > N0 = N_flex(0): N_flex(delta) = W.
+
+    The root is found in ``s = sqrt(delta)``: the flat grows like
+    ``sqrt(delta)``, so ``N - N0`` is nearly linear in s and the secant steps
+    converge quickly even just past the onset, where in delta they crawl.
+    """
     sub = ws.take(idx)
     Wi, N0i, z0i = W[idx], N0[idx], z0[idx]
 
-    def evaluate(d, a):
-        return flexible_forces(d, z0i[a], sub.take(a), points)
+    def evaluate(s, a):
+        return flexible_forces(s * s, z0i[a], sub.take(a), points)
 
-    def residual(d, v, a):
+    def residual(s, v, a):
         return v[0] - Wi[a], Wi[a]
 
-    def slope(d, v, a):
-        # Near delta = 0 the flat grows like sqrt(delta): N - N0 ~ sqrt(delta).
-        return np.maximum(v[0] - N0i[a], 1e-9 * Wi[a]) / (2.0 * d)
+    def slope(s, v, a):
+        return np.maximum(v[0] - N0i[a], 1e-9 * Wi[a]) / np.maximum(s, 1e-12)
 
     if x0 is None:
         half_flat = (Wi - N0i) / (2.0 * sub.p_agp * sub.b)
@@ -274,12 +282,13 @@ def _solve_flexible(out, idx, W, N0, z0, ws, x0, rtol, points):
         residual,
         slope,
         lo=np.zeros(idx.size),
-        hi=sub.R - z0i,
-        x0=x0,
+        hi=np.sqrt(sub.R - z0i),
+        x0=np.sqrt(x0),
         rtol=rtol,
         hi_known=np.zeros(idx.size, dtype=bool),
         n_values=4,
     )
+    root = root._replace(x=root.x * root.x)
     out.mode[idx] = Mode.FLEXIBLE
     out.load[idx] = Wi
     out.sinkage[idx] = z0i
@@ -465,7 +474,9 @@ def solve_gap(
         return v[0] - W, W
 
     def slope(z, v, a):
-        return (2.0 * sub.n[a] + 1.0) / (2.0 * z) * np.maximum(v[0], 0.0) + ki[a]
+        return (2.0 * sub.n[a] + 1.0) / (2.0 * np.maximum(z, 1e-15)) * np.maximum(
+            v[0], 0.0
+        ) + ki[a]
 
     root = solve_increasing(
         evaluate,

@@ -59,12 +59,18 @@ def test_flat_ground_stays_at_rest(vehicle, ground, duration):
         assert np.all(r.wheel.sinkage > 0.01)
 
 
-def test_rest_on_the_soil_sinks_the_car():
-    """Same static loads, lower car: by the sinkage plus the tire deflection."""
-    soil = simulate(Flat(), run=Run(duration=0.01))
+@pytest.mark.parametrize(("method", "rtol"), [("direct", 1e-12), ("table", 1e-7)])
+def test_rest_on_the_soil_sinks_the_car(method, rtol):
+    """Same static loads, lower car: by the sinkage plus the tire deflection.
+
+    The direct solve makes W = k1 (gap - z) exact; the table interpolates W
+    and z separately, each to ~1e-6 of the load (a few 1e-9 m here).
+    """
+    ground = SoilGround(method=method)
+    soil = simulate(Flat(), ground=ground, run=Run(duration=0.01))
     rigid = simulate(Flat(), ground=RigidGround(), run=Run(duration=0.01))
     np.testing.assert_allclose(
-        rigid.bounce[0] - soil.bounce[0], soil.wheel.sinkage[0], rtol=1e-12
+        rigid.bounce[0] - soil.bounce[0], soil.wheel.sinkage[0], rtol=rtol
     )
 
 

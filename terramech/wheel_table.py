@@ -1,0 +1,447 @@
+"""The section 4b wheel response tabulated against the gap.
+
+Within one run of one model copy the soil, the tire and the tire stiffness do
+not change, so the whole state of a wheel (mode, load, sinkage, deflection,
+forces, torque) is a function of one number: the gap ``h - (Z - R)``
+(``shared/notes/PERFORMANCE.md``). :class:`WheelTable` solves
+:func:`terramech.wheel.solve_gap` once on a grid of gaps, then answers each
+step by 4-point Lagrange interpolation in ``log(gap)``: a few array
+operations for all the wheels of all the copies, instead of iterated
+quadratures.
+
+Where the table cannot be trusted the direct solve answers instead, so the
+result never depends on the table's reach: gaps below the grid or beyond it,
+and cells whose stencil straddles a change of mode (rigid to flexible) or a
+point where the root find did not converge (a bottomed-out tire, a wheel sunk
+to its axle). The interpolation error is about 1e-7 of the load on the
+default grid (tested against the direct solve, which stays the reference).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from terramech._validation import check_range
+from terramech.soil import Soil
+from terramech.tire import Tire
+from terramech.wheel import DEFAULT_RTOL, Status, WheelState, solve_gap
+
+__all__ = ["CELL_RTOL", "TABLE_POINTS", "WheelTable"]
+
+#: Default number of grid points in log(gap).
+TABLE_POINTS = 600
+
+#: Smallest tabulated gap [m]; below it the direct solve answers.
+MIN_GAP = 1e-6
+
+# The fields interpolated, in the order of the table's last axis.
+_FIELDS = (
+    "load",
+    "normal_load",
+    "sinkage",
+    "deflection",
+    "critical_pressure",
+    "tractive_force",
+    "drawbar_pull",
+    "torque",
+    "resistance",
+    "rigid_sinkage",
+)
+
+
+#: Largest interpolation error accepted at a cell's midpoint: this share of
+#: the load (forces), the load times R (torque), 10 R (lengths: 5 um for the
+#: default tire) or 10 p_agp (the critical pressure: 2 Pa). The table is
+#: built with root finds 1000 times tighter, so that their own error does not
+#: count against the cells.
+CELL_RTOL = 1e-6
+_BUILD_RTOL = 1e-9
+
+_TIRE = ("radius", "width", "ground_pressure", "slip", "rebound_ratio")
+_SOIL = ("kc", "kphi", "n", "cohesion", "friction_angle", "shear_modulus")
+
+
+def _scales(values: np.ndarray, tire: Tire) -> np.ndarray:
+    """Per field, the magnitude that :data:`CELL_RTOL` is relative to."""
+    load = np.maximum(values[..., 0], 1.0)
+    R = np.broadcast_to(np.asarray(tire.radius, float), load.shape)
+    p = np.broadcast_to(np.asarray(tire.ground_pressure, float), load.shape)
+    per_field = {
+        "load": load, "normal_load": load, "sinkage": 10 * R, "deflection": 10 * R,
+        "critical_pressure": 10 * p, "tractive_force": load, "drawbar_pull": load,
+        "torque": load * R, "resistance": load, "rigid_sinkage": 10 * R,
+    }  # fmt: skip
+    return np.stack([per_field[f] for f in _FIELDS], axis=-1)
+
+
+def _stencils(mode: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per cell, a 4-point stencil of one mode and sound points, if any.
+
+    Returns:
+        offset (P, K - 1), the first point relative to the cell (-1 centred,
+        else 0 or -2), and good (P, K - 1), whether such a stencil exists.
+    """
+    P, K = mode.shape
+    offset = np.full((P, K - 1), -1, dtype=np.int8)
+    good = np.zeros((P, K - 1), dtype=bool)
+    same = (mode[:, :-1] == mode[:, 1:]) & ok[:, :-1] & ok[:, 1:]  # (P, K - 1)
+    for first in (-1, 0, -2):  # preference order: centred first
+        start = np.arange(K - 1) + first
+        valid = (start >= 0) & (start + 3 <= K - 1)
+        s0 = np.clip(start, 0, K - 4)
+        fits = valid[None, :] & same[:, s0] & same[:, s0 + 1] & same[:, s0 + 2]
+        new = fits & ~good
+        offset[new] = first
+        good |= fits
+    return offset, good
+
+
+def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple[np.ndarray, np.ndarray]:
+    """Locate the gap of each change of mode inside a cell, by bisection.
+
+    Returns:
+        switch (P, K - 1): the gap [m] of the change (NaN where none), and
+        whether each switch cell has four sound points of its own mode on
+        either side to extrapolate from.
+    """
+    P, K = mode.shape
+    switch = np.full((P, K - 1), np.nan)
+    fits = np.zeros((P, K - 1), dtype=bool)
+    sound = ok[:, :-1] & ok[:, 1:]
+    p, c = np.nonzero(sound & (mode[:, :-1] != mode[:, 1:]))
+    if p.size == 0:
+        return switch, fits
+    same = (mode[:, :-1] == mode[:, 1:]) & sound
+    below = (
+        (c >= 3) & same[p, np.clip(c - 3, 0, K - 2)] & same[p, np.clip(c - 2, 0, K - 2)]
+    )
+    below &= same[p, np.clip(c - 1, 0, K - 2)]
+    above = (c + 4 <= K - 1) & same[p, np.clip(c + 1, 0, K - 2)]
+    above &= same[p, np.clip(c + 2, 0, K - 2)] & same[p, np.clip(c + 3, 0, K - 2)]
+    lo, hi = np.log(grid[c]), np.log(grid[c + 1])
+    sub_tire = Tire(**{n: np.asarray(getattr(tire, n))[p, 0] for n in _TIRE})
+    sub_soil = Soil(
+        name=soil.name, **{n: np.asarray(getattr(soil, n))[p, 0] for n in _SOIL}
+    )
+    low_mode = mode[p, c]
+    for _ in range(40):  # 2^-40 of a cell: the switch to rounding
+        mid = 0.5 * (lo + hi)
+        state = solve_gap(np.exp(mid), sub_tire, sub_soil, k1[p, 0], rtol=rtol)
+        stays = state.mode == low_mode
+        lo, hi = np.where(stays, mid, lo), np.where(stays, hi, mid)
+    switch[p, c] = np.exp(hi)
+    fits[p, c] = below & above
+    return switch, fits
+
+
+def _lookup(values, mode, offset, switch, sets, cells, f, gap):
+    """Values (m, F) and modes (m,) at fraction ``f`` of the given cells.
+
+    A regular cell interpolates with its stencil; a switch cell extrapolates
+    the branch on the gap's side of the switch from the four points on that
+    side.
+    """
+    sw = switch[sets, cells]
+    lower = gap < sw  # False where sw is NaN
+    upper = ~np.isnan(sw) & ~lower
+    first = np.where(lower, -3, np.where(upper, 1, offset[sets, cells]))
+    modes = np.where(
+        upper, mode[sets, np.minimum(cells + 1, mode.shape[1] - 1)], mode[sets, cells]
+    )
+    return _interpolate(values, sets, cells, first, f), modes
+
+
+def _interpolate(values, sets, cells, offset, f) -> np.ndarray:
+    """4-point Lagrange interpolation at fraction ``f`` of each cell.
+
+    The stencil is the points ``cell + offset + (0, 1, 2, 3)``; ``f`` in
+    [0, 1] is measured from the cell's first point.
+    """
+    first = np.clip(cells + offset, 0, values.shape[1] - 4)
+    t = (f - offset)[..., None]  # position in stencil units: nodes at 0, 1, 2, 3
+    t1, t2, t3 = t - 1.0, t - 2.0, t - 3.0
+    return (
+        values[sets, first] * (-t1 * t2 * t3 / 6.0)
+        + values[sets, first + 1] * (t * t2 * t3 / 2.0)
+        + values[sets, first + 2] * (-t * t1 * t3 / 2.0)
+        + values[sets, first + 3] * (t * t1 * t2 / 6.0)
+    )
+
+
+def _columns(obj, names: tuple[str, ...], shape: tuple[int, ...]) -> dict:
+    """The named fields broadcast to ``shape`` and laid out as (P, 1) columns."""
+    size = int(np.prod(shape, dtype=int))
+    return {
+        n: np.broadcast_to(np.asarray(getattr(obj, n), float), shape).reshape(size, 1)
+        for n in names
+    }
+
+
+@dataclass(frozen=True, eq=False)
+class WheelTable:
+    """Wheel states against the gap for P parameter sets.
+
+    Build it with :meth:`build`; call :meth:`solve` like
+    :func:`~terramech.wheel.solve_gap`.
+
+    Attributes:
+        tire: the tires, fields of the set shape.
+        soil: the soils, fields of the set shape.
+        tire_stiffness: k1 [N/m], of the set shape.
+        set_shape: the broadcast shape S of the parameters (P = prod(S)).
+        log_gap0: log of the first grid gap [log m].
+        step: grid spacing in log(gap).
+        values: (P, K, 10) the interpolated fields at the grid points.
+        mode: (P, K) the mode at the grid points.
+        good: (P, K - 1) whether cell k (between points k and k + 1) may be
+            interpolated (certified at its midpoint).
+        offset: (P, K - 1) first stencil point of cell k relative to k: -1
+            (centred), or 0 or -2 next to a change of mode.
+        switch: (P, K - 1) the gap [m] where the mode changes inside cell k
+            (NaN where it does not); such a cell extrapolates each side's
+            branch from its own four points.
+        sound: (P, K - 1) whether both ends of cell k converged with status
+            OK (only those cells start the direct solves).
+        rtol: the load tolerance of the solves.
+    """
+
+    tire: Tire
+    soil: Soil
+    tire_stiffness: np.ndarray
+    set_shape: tuple[int, ...]
+    log_gap0: float
+    step: float
+    values: np.ndarray
+    mode: np.ndarray
+    good: np.ndarray
+    offset: np.ndarray
+    switch: np.ndarray
+    sound: np.ndarray
+    rtol: float
+
+    @classmethod
+    def build(
+        cls,
+        tire: Tire,
+        soil: Soil,
+        tire_stiffness: ArrayLike,
+        *,
+        max_gap: float | None = None,
+        points: int = TABLE_POINTS,
+        rtol: float = DEFAULT_RTOL,
+    ) -> WheelTable:
+        """Tabulate the wheel response for every parameter set.
+
+        Args:
+            tire: the tire; fields of any shape (the parameter sets).
+            soil: the soil; fields broadcast with the tire's.
+            tire_stiffness: k1 [N/m], broadcasts likewise.
+            max_gap: largest tabulated gap [m]; default half the largest
+                tire radius. Larger gaps are solved directly.
+            points: grid points K (>= 8).
+            rtol: load tolerance of the underlying solves.
+
+        Returns:
+            The table.
+
+        >>> t = WheelTable.build(Tire(), Soil.michigan_sandy_loam(15.0), 250e3)
+        >>> s = t.solve([0.03, 0.12])
+        >>> from terramech import Mode
+        >>> [Mode(int(m)).name for m in s.mode]
+        ['RIGID', 'FLEXIBLE']
+        """
+        if int(points) < 8:
+            raise ValueError(f"points must be >= 8; got {points}. The default is 600.")
+        k1 = check_range(
+            "tire_stiffness", tire_stiffness, 0.0, low_open=True, unit="N/m",
+            fix="Give the radial tire stiffness k1 in N/m.",
+        )  # fmt: skip
+        shapes = [np.shape(getattr(tire, n)) for n in _TIRE]
+        shapes += [np.shape(getattr(soil, n)) for n in _SOIL]
+        shape = np.broadcast_shapes(k1.shape, *shapes)
+        P = int(np.prod(shape, dtype=int))
+        sets_tire = Tire(**_columns(tire, _TIRE, shape))
+        sets_soil = Soil(name=soil.name, **_columns(soil, _SOIL, shape))
+        k1_sets = np.broadcast_to(k1, shape).reshape(P, 1)
+        top = 0.5 * float(np.max(tire.radius)) if max_gap is None else float(max_gap)
+        check_range(
+            "max_gap", top, MIN_GAP * 10, low_open=True, unit="m",
+            fix="Give the largest gap to tabulate in metres.",
+        )  # fmt: skip
+        log0 = float(np.log(MIN_GAP))
+        step = (float(np.log(top)) - log0) / (int(points) - 1)
+        gaps = np.exp(log0 + step * np.arange(int(points)))[None, :]
+        grid = np.broadcast_to(gaps, (P, int(points)))
+        tight = min(rtol, _BUILD_RTOL)
+        state = solve_gap(grid, sets_tire, sets_soil, k1_sets, rtol=tight)
+        values = np.stack([getattr(state, f) for f in _FIELDS], axis=-1)
+        mode = np.asarray(state.mode)
+        ok = np.asarray(state.converged) & (np.asarray(state.status) == Status.OK)
+        offset, good = _stencils(mode, ok)
+        switch, sw_good = _switches(
+            mode, ok, gaps[0], sets_tire, sets_soil, k1_sets, tight
+        )
+        good = np.where(np.isnan(switch), good, sw_good)
+        # Certify every cell where interpolation errs most: at its midpoint,
+        # and in a switch cell at the middle of each side of the switch. A
+        # cell whose interpolant misses the direct solve there by more than
+        # CELL_RTOL (or gets the mode wrong) is solved directly.
+        n_cells = int(points) - 1
+        cells = np.broadcast_to(np.arange(n_cells)[None, :], good.shape)
+        sets = np.broadcast_to(np.arange(P)[:, None], good.shape)
+        log_lo = log0 + step * cells
+        log_sw = np.log(np.where(np.isnan(switch), np.exp(log_lo + 0.5 * step), switch))
+        probes = (0.5 * (log_lo + log_sw), 0.5 * (log_sw + log_lo + step))
+        for probe in probes:
+            check = solve_gap(np.exp(probe), sets_tire, sets_soil, k1_sets, rtol=tight)
+            exact = np.stack([getattr(check, f) for f in _FIELDS], axis=-1)
+            guess, guess_mode = _lookup(
+                values, mode, offset, switch, sets, cells, (probe - log_lo) / step,
+                np.exp(probe),
+            )  # fmt: skip
+            error = np.abs(guess - exact) <= CELL_RTOL * _scales(exact, sets_tire)
+            good &= np.all(error, axis=-1) & (np.asarray(check.mode) == guess_mode)
+        sound = ok[:, :-1] & ok[:, 1:]
+        for array in (values, mode, good, offset, switch, sound):
+            array.setflags(write=False)
+        return cls(
+            tire=sets_tire,
+            soil=sets_soil,
+            tire_stiffness=k1_sets,
+            set_shape=tuple(shape),
+            log_gap0=log0,
+            step=step,
+            values=values,
+            mode=mode,
+            good=good,
+            offset=offset,
+            switch=switch,
+            sound=sound,
+            rtol=rtol,
+        )
+
+    @property
+    def max_gap(self) -> float:
+        """The largest tabulated gap [m]."""
+        return float(np.exp(self.log_gap0 + self.step * (self.mode.shape[1] - 1)))
+
+    def solve(self, gap: ArrayLike, warm_start: WheelState | None = None) -> WheelState:
+        """The wheel states for gaps [m]: :func:`~terramech.wheel.solve_gap` by table.
+
+        Args:
+            gap: gaps [m]; the set shape must broadcast to its shape.
+            warm_start: the previous state, used by the direct solves.
+
+        Returns:
+            The wheel states, fields of the shape of ``gap``.
+
+        Raises:
+            ValueError: for a non-finite gap or shapes that do not broadcast.
+        """
+        g = np.asarray(gap, dtype=float)
+        if np.any(~np.isfinite(g)):
+            raise ValueError(
+                f"gap must be finite; got {float(g[~np.isfinite(g)].flat[0])}. "
+                "Check the wheel-centre and terrain heights."
+            )
+        P = self.values.shape[0]
+        try:
+            sets = np.broadcast_to(np.arange(P).reshape(self.set_shape), g.shape)
+        except ValueError:
+            raise ValueError(
+                f"the table's parameter sets have shape {self.set_shape}, which does "
+                f"not broadcast to the gaps' shape {g.shape}. Build the table with "
+                "parameters shaped like the gaps (for example (n_copies, 1))."
+            ) from None
+        shape = g.shape
+        g, sets = g.ravel(), sets.ravel()
+        m = g.size
+        K = self.mode.shape[1]
+        on = g > 0.0
+        pos = np.full(m, -1.0)
+        np.subtract(
+            np.log(g, where=on, out=np.full(m, -np.inf)), self.log_gap0, out=pos
+        )
+        pos /= self.step
+        cell = np.floor(np.where(on, pos, -1.0)).astype(np.int64)
+        inside = on & (cell >= 0) & (cell <= K - 2)
+        cell_c = np.clip(cell, 0, K - 2)
+        use = inside & self.good[sets, cell_c]
+
+        out = np.zeros((m, len(_FIELDS)))
+        mode = np.zeros(m, dtype=np.int8)
+        status = np.zeros(m, dtype=np.int8)
+        converged = np.ones(m, dtype=bool)
+        idx = np.flatnonzero(use)
+        if idx.size:
+            s, c = sets[idx], cell_c[idx]
+            out[idx], mode[idx] = _lookup(
+                self.values, self.mode, self.offset, self.switch, s, c, pos[idx] - c,
+                g[idx],
+            )  # fmt: skip
+        direct = np.flatnonzero(on & ~use)
+        if direct.size:
+            warm = self._warm(direct, g, sets, cell, inside, shape, warm_start)
+            self._direct(direct, g, sets, warm, out, mode, status, converged)
+        fields = {name: out[:, k].reshape(shape) for k, name in enumerate(_FIELDS)}
+        return WheelState(
+            mode=mode.reshape(shape),
+            status=status.reshape(shape),
+            converged=converged.reshape(shape),
+            **fields,
+        )
+
+    def _warm(self, idx, g, sets, cell, inside, shape, warm_start) -> WheelState:
+        """Starting points for the direct solves: the table's, else the caller's.
+
+        Inside the grid the sinkage and deflection are interpolated linearly
+        between the cell's ends (close enough to start a root find near its
+        end even where the mode changes in the cell).
+        """
+        warm = None
+        if warm_start is not None:
+            try:
+                warm = {
+                    k: np.broadcast_to(np.asarray(v), shape).ravel()[idx]
+                    for k, v in warm_start.as_dict().items()
+                }
+            except ValueError:
+                warm = None  # a state of another shape: start from the table
+        if warm is None:
+            warm = {f.name: np.zeros(idx.size) for f in fields(WheelState)}
+        here = inside[idx]
+        # Only sound cells start the root finds: next to a bottomed-out tire
+        # N(delta) is not monotone and a start there misleads the bracket.
+        here[here] = self.sound[sets[idx[here]], cell[idx[here]]]
+        if np.any(here):
+            j = idx[here]
+            s, c = sets[j], cell[j]
+            f = (np.log(g[j]) - self.log_gap0) / self.step - c
+            for name in ("rigid_sinkage", "deflection"):
+                k = _FIELDS.index(name)
+                lo, hi = self.values[s, c, k], self.values[s, c + 1, k]
+                value = np.array(warm[name], dtype=float)
+                value[here] = lo + f * (hi - lo)
+                warm[name] = value
+        return WheelState(**warm)
+
+    def _direct(self, idx, g, sets, warm, out, mode, status, converged):
+        s = sets[idx]
+        tire = Tire(**{n: np.asarray(getattr(self.tire, n))[s, 0] for n in _TIRE})
+        soil_fields = {n: np.asarray(getattr(self.soil, n))[s, 0] for n in _SOIL}
+        soil = Soil(name=self.soil.name, **soil_fields)
+        state = solve_gap(
+            g[idx],
+            tire,
+            soil,
+            self.tire_stiffness[s, 0],
+            warm_start=warm,
+            rtol=self.rtol,
+        )
+        out[idx] = np.stack([getattr(state, f) for f in _FIELDS], axis=-1)
+        mode[idx] = state.mode
+        status[idx] = state.status
+        converged[idx] = state.converged

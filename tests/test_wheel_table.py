@@ -1,0 +1,116 @@
+"""The tabulated wheel response against the direct solve it replaces."""
+
+import numpy as np
+import pytest
+
+from terramech import Mode, Soil, Status, Tire, solve_gap
+from terramech.car import Run, SoilGround, simulate
+from terramech.terrain import Sinusoidal
+from terramech.vehicle import Vehicle
+from terramech.wheel_table import WheelTable
+
+K1 = 250e3
+
+
+def assert_close_to_direct(table_state, direct_state):
+    np.testing.assert_array_equal(table_state.mode, direct_state.mode)
+    W = np.maximum(direct_state.load, 1.0)
+    # The direct solve meets N = W to 1e-6 W and the table is certified to
+    # 1e-6 W against a 1e-9 solve: together within 2e-6 W.
+    for name in ("load", "normal_load", "tractive_force", "drawbar_pull", "resistance"):
+        err = np.abs(getattr(table_state, name) - getattr(direct_state, name)) / W
+        assert np.max(err) <= 2.5e-6, (name, np.max(err))
+    err = np.abs(table_state.torque - direct_state.torque) / (W * 0.5)
+    assert np.max(err) <= 2.5e-6
+    # Lengths: within 5 um (the certification budget) plus the direct error.
+    np.testing.assert_allclose(
+        table_state.sinkage, direct_state.sinkage, atol=6e-6, rtol=0
+    )
+
+
+@pytest.mark.parametrize("moisture", [0.0, 10.0, 15.0, 25.0, 30.0])
+@pytest.mark.parametrize(("slip", "rebound"), [(0.2, 0.0), (0.6, 0.4)])
+def test_table_matches_the_direct_solve(moisture, slip, rebound):
+    soil, tire = (
+        Soil.michigan_sandy_loam(moisture),
+        Tire(slip=slip, rebound_ratio=rebound),
+    )
+    table = WheelTable.build(tire, soil, K1)
+    gaps = np.random.default_rng(int(moisture)).uniform(-0.01, 0.14, 3000)
+    direct = solve_gap(gaps, tire, soil, K1)
+    tabled = table.solve(gaps)
+    # Keep to states the direct solve finds sound (past bottoming out N is
+    # not monotone and the direct answer depends on its start).
+    ok = direct.status == Status.OK
+    assert ok.mean() > 0.75  # the wettest soil bottoms out past 0.11 m
+    assert_close_to_direct(tabled[ok], direct[ok])
+    np.testing.assert_array_equal(tabled.status[ok], Status.OK)
+    if 15.0 <= moisture <= 25.0:  # both models are met over these gaps
+        assert {Mode.AIRBORNE, Mode.RIGID, Mode.FLEXIBLE} <= set(np.unique(tabled.mode))
+
+
+def test_the_switch_is_located_and_both_sides_interpolated():
+    soil, tire = Soil.michigan_sandy_loam(15.0), Tire()
+    table = WheelTable.build(tire, soil, K1)
+    ((p, c),) = np.argwhere(~np.isnan(table.switch))
+    g_s = table.switch[p, c]
+    assert table.good[p, c]  # the switch cell is certified, not left to direct
+    # The switch is where p_cr(W) = p_agp for a root found to 1e-9; the
+    # direct solve's 1e-6 moves it by about that: probe 1e-5 either side.
+    gaps = g_s * (1 + np.array([-1e-3, -1e-5, 1e-5, 1e-3]))
+    tabled, direct = table.solve(gaps), solve_gap(gaps, tire, soil, K1)
+    np.testing.assert_array_equal(
+        tabled.mode, [Mode.RIGID, Mode.RIGID, Mode.FLEXIBLE, Mode.FLEXIBLE]
+    )
+    assert_close_to_direct(tabled, direct)
+
+
+def test_outside_the_grid_the_direct_solve_answers_exactly():
+    soil, tire = Soil.michigan_sandy_loam(15.0), Tire()
+    table = WheelTable.build(tire, soil, K1, max_gap=0.05)
+    gaps = np.array([1e-8, 0.06, 0.2])  # below the grid, beyond it
+    tabled, direct = table.solve(gaps), solve_gap(gaps, tire, soil, K1)
+    for name, value in direct.as_dict().items():
+        np.testing.assert_array_equal(getattr(tabled, name), value, err_msg=name)
+
+
+def test_sets_of_parameters_broadcast_like_the_direct_solve():
+    soil = Soil.michigan_sandy_loam(np.array([[5.0], [15.0], [25.0]]))  # (3, 1)
+    tire = Tire(ground_pressure=np.array([[150e3], [200e3], [250e3]]))
+    k1 = np.array([[200e3], [250e3], [300e3]])
+    table = WheelTable.build(tire, soil, k1)
+    assert table.set_shape == (3, 1)
+    gaps = np.random.default_rng(2).uniform(0.01, 0.12, (3, 4))
+    assert_close_to_direct(table.solve(gaps), solve_gap(gaps, tire, soil, k1))
+    # A set alone gives the same numbers as within the batch of sets.
+    one = WheelTable.build(
+        Tire(ground_pressure=250e3), Soil.michigan_sandy_loam(25.0), 300e3
+    ).solve(gaps[2])
+    np.testing.assert_array_equal(one.load, table.solve(gaps)[2].load)
+    with pytest.raises(ValueError, match="does not broadcast"):
+        table.solve(np.zeros((2, 4)))
+
+
+def test_car_on_the_table_agrees_with_the_car_on_the_direct_solve():
+    # Set C light cargo at 20 m/s switches between rigid and flexible: the
+    # table's switch cells are exercised. 0.6 s covers one load peak.
+    run = Run(speed=20.0, duration=0.6)
+    vehicle = Vehicle()
+    fast = simulate(Sinusoidal(), vehicle=vehicle, ground=SoilGround(), run=run)
+    slow = simulate(
+        Sinusoidal(), vehicle=vehicle, ground=SoilGround(method="direct"), run=run
+    )
+    assert np.any(fast.wheel.mode == Mode.FLEXIBLE) and np.any(
+        fast.wheel.mode == Mode.RIGID
+    )
+    np.testing.assert_array_equal(fast.wheel.mode, slow.wheel.mode)
+    for a, b in zip(fast.dofs().values(), slow.dofs().values(), strict=True):
+        # Forces agree to ~1e-6 of the load: the motions to far below 0.1 %
+        # of their peak-to-peak.
+        assert np.max(np.abs(a - b)) <= 1e-4 * np.ptp(b) + 1e-12
+    np.testing.assert_allclose(fast.wheel.load, slow.wheel.load, rtol=1e-4)
+
+
+def test_bad_method_is_refused():
+    with pytest.raises(ValueError, match="method must be one of table, direct"):
+        SoilGround(method="fast")
