@@ -57,7 +57,7 @@ _LAZY = {
         "BUILTIN_SCENARIOS", "Scenario", "ScenarioError", "SoilSpec", "load_scenario",
         "parse_scenario",
     ),
-    "terramech.runner": ("ground_of", "run_scenario"),
+    "terramech.runner": ("ground_of", "run_scenario", "scenario_heightfield"),
     "terramech.results": ("WHEEL_LABELS", "summary", "to_dataset", "write_results"),
     "terramech.compare": ("compare_ode", "dof_errors", "write_comparison"),
 }  # fmt: skip

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from terramech._io import write_text
-from terramech.car import CarResult, run_heightfield, simulate
+from terramech.car import CarResult, simulate
 from terramech.ode import simulate_ode
-from terramech.runner import ground_of
+from terramech.runner import ground_of, scenario_heightfield
 from terramech.scenario import Scenario
 
 __all__ = ["compare_ode", "dof_errors", "write_comparison"]
@@ -51,13 +51,7 @@ def compare_ode(scenario: Scenario) -> tuple[CarResult, CarResult, dict]:
         ``max_relative_error`` and its ``worst_dof``, and both wall times).
     """
     ground = ground_of(scenario)
-    hf = run_heightfield(
-        scenario.terrain,
-        scenario.vehicle,
-        scenario.run,
-        radius=float(scenario.tire.radius),
-        resolution=scenario.resolution,
-    )
+    hf = scenario_heightfield(scenario)
     start = time.perf_counter()
     mj = simulate(hf, vehicle=scenario.vehicle, ground=ground, run=scenario.run)
     t_mj = time.perf_counter() - start

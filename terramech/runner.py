@@ -9,7 +9,13 @@ from terramech.car import CarResult, RigidGround, SoilGround, run_heightfield, s
 from terramech.scenario import Scenario
 from terramech.terrain import Heightfield, Stochastic, karhunen_loeve
 
-__all__ = ["RunOutput", "ground_of", "run_scenario", "terrain_info"]
+__all__ = [
+    "RunOutput",
+    "ground_of",
+    "run_scenario",
+    "scenario_heightfield",
+    "terrain_info",
+]
 
 
 class RunOutput(NamedTuple):
@@ -51,6 +57,17 @@ def ground_of(scenario: Scenario) -> SoilGround | RigidGround:
     return SoilGround(soil=scenario.soil.soil(), tire=scenario.tire)
 
 
+def scenario_heightfield(scenario: Scenario) -> Heightfield:
+    """The heightfield a scenario's car drives on (covering the whole run)."""
+    return run_heightfield(
+        scenario.terrain,
+        scenario.vehicle,
+        scenario.run,
+        radius=float(scenario.tire.radius),
+        resolution=scenario.resolution,
+    )
+
+
 def run_scenario(scenario: Scenario) -> RunOutput:
     """Simulate a scenario with MuJoCo.
 
@@ -62,13 +79,7 @@ def run_scenario(scenario: Scenario) -> RunOutput:
         terrain as driven.
     """
     ground = ground_of(scenario)
-    hf = run_heightfield(
-        scenario.terrain,
-        scenario.vehicle,
-        scenario.run,
-        radius=float(scenario.tire.radius),
-        resolution=scenario.resolution,
-    )
+    hf = scenario_heightfield(scenario)
     start = time.perf_counter()
     result = simulate(
         hf,
