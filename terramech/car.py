@@ -188,14 +188,18 @@ class SoilGround:
         return self.table(tire_stiffness).solve(gap, warm_start)
 
     def table(self, tire_stiffness: ArrayLike) -> WheelTable:
-        """The wheel table for these tire stiffnesses k1 [N/m] (cached)."""
+        """The wheel table for these tire stiffnesses k1 [N/m].
+
+        Remembered by value (:meth:`WheelTable.cached`), so grounds and runs
+        with the same soil, tire and k1 share one table.
+        """
         k1 = np.asarray(tire_stiffness, dtype=float)
         key = (k1.shape, k1.tobytes())
         table = self._tables.get(key)
         if table is None:
             if len(self._tables) >= 4:
                 self._tables.pop(next(iter(self._tables)))
-            table = WheelTable.build(self.tire, self.soil, k1, rtol=self.rtol)
+            table = WheelTable.cached(self.tire, self.soil, k1, rtol=self.rtol)
             self._tables[key] = table
         return table
 

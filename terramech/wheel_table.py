@@ -60,6 +60,10 @@ _FIELDS = (
 CELL_RTOL = 1e-6
 _BUILD_RTOL = 1e-9
 
+#: Tables built by :meth:`WheelTable.cached`, by parameter values.
+_CACHE: dict[tuple, WheelTable] = {}
+_CACHE_SIZE = 8
+
 _TIRE = ("radius", "width", "ground_pressure", "slip", "rebound_ratio")
 _SOIL = ("kc", "kphi", "n", "cohesion", "friction_angle", "shear_modulus")
 
@@ -127,7 +131,7 @@ def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple[np.ndarray, np.ndar
         name=soil.name, **{n: np.asarray(getattr(soil, n))[p, 0] for n in _SOIL}
     )
     low_mode = mode[p, c]
-    for _ in range(40):  # 2^-40 of a cell: the switch to rounding
+    for _ in range(30):  # 2^-30 of a 2 % cell: the switch to 2e-11 of the gap
         mid = 0.5 * (lo + hi)
         state = solve_gap(np.exp(mid), sub_tire, sub_soil, k1[p, 0], rtol=rtol)
         stays = state.mode == low_mode
@@ -191,7 +195,8 @@ class WheelTable:
         tire: the tires, fields of the set shape.
         soil: the soils, fields of the set shape.
         tire_stiffness: k1 [N/m], of the set shape.
-        set_shape: the broadcast shape S of the parameters (P = prod(S)).
+        set_shape: the broadcast shape S of the parameters.
+        set_index: (S) which of the P distinct parameter sets each is.
         log_gap0: log of the first grid gap [log m].
         step: grid spacing in log(gap).
         values: (P, K, 10) the interpolated fields at the grid points.
@@ -212,6 +217,7 @@ class WheelTable:
     soil: Soil
     tire_stiffness: np.ndarray
     set_shape: tuple[int, ...]
+    set_index: np.ndarray
     log_gap0: float
     step: float
     values: np.ndarray
@@ -262,10 +268,18 @@ class WheelTable:
         shapes = [np.shape(getattr(tire, n)) for n in _TIRE]
         shapes += [np.shape(getattr(soil, n)) for n in _SOIL]
         shape = np.broadcast_shapes(k1.shape, *shapes)
-        P = int(np.prod(shape, dtype=int))
-        sets_tire = Tire(**_columns(tire, _TIRE, shape))
-        sets_soil = Soil(name=soil.name, **_columns(soil, _SOIL, shape))
-        k1_sets = np.broadcast_to(k1, shape).reshape(P, 1)
+        # Identical parameter sets (many copies of one car on one soil) share
+        # one table: tabulate the distinct ones and map every set to its own.
+        columns = {**_columns(tire, _TIRE, shape), **_columns(soil, _SOIL, shape)}
+        columns["k1"] = np.broadcast_to(k1, shape).reshape(-1, 1)
+        matrix = np.hstack(list(columns.values()))
+        distinct, inverse = np.unique(matrix, axis=0, return_inverse=True)
+        set_index = inverse.reshape(shape).astype(np.int64)
+        P = distinct.shape[0]
+        rows = {name: distinct[:, [k]] for k, name in enumerate(columns)}
+        sets_tire = Tire(**{n: rows[n] for n in _TIRE})
+        sets_soil = Soil(name=soil.name, **{n: rows[n] for n in _SOIL})
+        k1_sets = rows["k1"]
         top = 0.5 * float(np.max(tire.radius)) if max_gap is None else float(max_gap)
         check_range(
             "max_gap", top, MIN_GAP * 10, low_open=True, unit="m",
@@ -305,13 +319,14 @@ class WheelTable:
             error = np.abs(guess - exact) <= CELL_RTOL * _scales(exact, sets_tire)
             good &= np.all(error, axis=-1) & (np.asarray(check.mode) == guess_mode)
         sound = ok[:, :-1] & ok[:, 1:]
-        for array in (values, mode, good, offset, switch, sound):
+        for array in (values, mode, good, offset, switch, sound, set_index):
             array.setflags(write=False)
         return cls(
             tire=sets_tire,
             soil=sets_soil,
             tire_stiffness=k1_sets,
             set_shape=tuple(shape),
+            set_index=set_index,
             log_gap0=log0,
             step=step,
             values=values,
@@ -322,6 +337,43 @@ class WheelTable:
             sound=sound,
             rtol=rtol,
         )
+
+    @classmethod
+    def cached(
+        cls,
+        tire: Tire,
+        soil: Soil,
+        tire_stiffness: ArrayLike,
+        *,
+        max_gap: float | None = None,
+        points: int = TABLE_POINTS,
+        rtol: float = DEFAULT_RTOL,
+    ) -> WheelTable:
+        """:meth:`build`, remembered for the same parameter values.
+
+        Many objects describing one soil and tire (one per model copy, say)
+        then share one table. The cache holds the last few tables.
+        """
+        k1 = np.asarray(tire_stiffness, dtype=float)
+        shapes = [np.shape(getattr(tire, n)) for n in _TIRE]
+        shapes += [np.shape(getattr(soil, n)) for n in _SOIL]
+        shape = np.broadcast_shapes(k1.shape, *shapes)
+        parts = [
+            np.broadcast_to(np.asarray(getattr(tire, n), float), shape) for n in _TIRE
+        ]
+        parts += [
+            np.broadcast_to(np.asarray(getattr(soil, n), float), shape) for n in _SOIL
+        ]
+        parts.append(np.broadcast_to(k1, shape))
+        key = (shape, b"".join(np.ascontiguousarray(p).tobytes() for p in parts))
+        key += (max_gap, int(points), float(rtol), soil.name)
+        table = _CACHE.get(key)
+        if table is None:
+            table = cls.build(tire, soil, k1, max_gap=max_gap, points=points, rtol=rtol)
+            if len(_CACHE) >= _CACHE_SIZE:
+                _CACHE.pop(next(iter(_CACHE)))
+            _CACHE[key] = table
+        return table
 
     @property
     def max_gap(self) -> float:
@@ -347,9 +399,8 @@ class WheelTable:
                 f"gap must be finite; got {float(g[~np.isfinite(g)].flat[0])}. "
                 "Check the wheel-centre and terrain heights."
             )
-        P = self.values.shape[0]
         try:
-            sets = np.broadcast_to(np.arange(P).reshape(self.set_shape), g.shape)
+            sets = np.broadcast_to(self.set_index, g.shape)
         except ValueError:
             raise ValueError(
                 f"the table's parameter sets have shape {self.set_shape}, which does "

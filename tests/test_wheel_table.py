@@ -114,3 +114,12 @@ def test_car_on_the_table_agrees_with_the_car_on_the_direct_solve():
 def test_bad_method_is_refused():
     with pytest.raises(ValueError, match="method must be one of table, direct"):
         SoilGround(method="fast")
+
+
+def test_identical_parameter_sets_share_one_table():
+    soil = Soil.michigan_sandy_loam(np.full((64, 1), 15.0))
+    table = WheelTable.build(Tire(), soil, np.full((64, 1), K1))
+    assert table.values.shape[0] == 1 and table.set_shape == (64, 1)
+    gaps = np.random.default_rng(5).uniform(0.01, 0.12, (64, 4))
+    single = WheelTable.build(Tire(), Soil.michigan_sandy_loam(15.0), K1)
+    np.testing.assert_array_equal(table.solve(gaps).load, single.solve(gaps).load)
