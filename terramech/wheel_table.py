@@ -165,14 +165,17 @@ def _interpolate(values, sets, cells, offset, f) -> np.ndarray:
     [0, 1] is measured from the cell's first point.
     """
     first = np.clip(cells + offset, 0, values.shape[1] - 4)
-    t = (f - offset)[..., None]  # position in stencil units: nodes at 0, 1, 2, 3
+    t = f - offset  # position in stencil units: nodes at 0, 1, 2, 3
     t1, t2, t3 = t - 1.0, t - 2.0, t - 3.0
-    return (
-        values[sets, first] * (-t1 * t2 * t3 / 6.0)
-        + values[sets, first + 1] * (t * t2 * t3 / 2.0)
-        + values[sets, first + 2] * (-t * t1 * t3 / 2.0)
-        + values[sets, first + 3] * (t * t1 * t2 / 6.0)
+    weights = np.stack(
+        [-t1 * t2 * t3 / 6.0, t * t2 * t3 / 2.0, -t * t1 * t3 / 2.0, t * t1 * t2 / 6.0],
+        axis=-1,
     )
+    points = values[sets[..., None], first[..., None] + _STENCIL]  # (..., 4, F)
+    return np.einsum("...kf,...k->...f", points, weights)
+
+
+_STENCIL = np.arange(4)
 
 
 def _columns(obj, names: tuple[str, ...], shape: tuple[int, ...]) -> dict:
@@ -422,10 +425,16 @@ class WheelTable:
         cell_c = np.clip(cell, 0, K - 2)
         use = inside & self.good[sets, cell_c]
 
-        out = np.zeros((m, len(_FIELDS)))
-        mode = np.zeros(m, dtype=np.int8)
         status = np.zeros(m, dtype=np.int8)
         converged = np.ones(m, dtype=bool)
+        if use.all():  # the common case: every wheel from the table
+            out, mode = _lookup(
+                self.values, self.mode, self.offset, self.switch, sets, cell_c,
+                pos - cell_c, g,
+            )  # fmt: skip
+            return self._state(out, mode.astype(np.int8), status, converged, shape)
+        out = np.zeros((m, len(_FIELDS)))
+        mode = np.zeros(m, dtype=np.int8)
         idx = np.flatnonzero(use)
         if idx.size:
             s, c = sets[idx], cell_c[idx]
@@ -437,6 +446,10 @@ class WheelTable:
         if direct.size:
             warm = self._warm(direct, g, sets, cell, inside, shape, warm_start)
             self._direct(direct, g, sets, warm, out, mode, status, converged)
+        return self._state(out, mode, status, converged, shape)
+
+    @staticmethod
+    def _state(out, mode, status, converged, shape) -> WheelState:
         fields = {name: out[:, k].reshape(shape) for k, name in enumerate(_FIELDS)}
         return WheelState(
             mode=mode.reshape(shape),
