@@ -9,8 +9,9 @@ STAMP := $(VENV)/.installed
 
 .PHONY: demo test lint install clean
 
-# Debian packages for offscreen rendering (EGL on Mesa; OSMesa as fall-back).
-SYSTEM_PKGS := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa6
+# Debian packages for offscreen rendering (EGL on Mesa; OSMesa as fall-back)
+# and a virtual display (Xvfb) for the interactive viewer's test.
+SYSTEM_PKGS := libegl1 libegl-mesa0 libgl1-mesa-dri libgbm1 libosmesa6 xvfb
 SYSTEM_STAMP := $(VENV)/.system
 
 install: $(STAMP)

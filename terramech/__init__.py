@@ -60,6 +60,9 @@ _LAZY = {
     "terramech.runner": ("ground_of", "run_scenario", "scenario_heightfield"),
     "terramech.results": ("WHEEL_LABELS", "summary", "to_dataset", "write_results"),
     "terramech.compare": ("compare_ode", "dof_errors", "write_comparison"),
+    "terramech.wheel_table": ("WheelTable",),
+    "terramech.render": ("Renderer", "render_file", "render_frames"),
+    "terramech.replay": ("Recording", "Replay", "load_recording"),
 }  # fmt: skip
 _LAZY_NAMES = {name: module for module, names in _LAZY.items() for name in names}
 

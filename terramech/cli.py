@@ -216,6 +216,11 @@ def _cmd_demo(args) -> int:
     print(f"front-left wheel modes: {shares}; {wall:.1f} s wall time")
     for p in paths.values():
         print(f"  {p}")
+    from terramech._cli_render import write_demo_video
+
+    video = write_demo_video(paths["results"], out / f"{scenario.name}.mp4")
+    if video:
+        print(f"  {video}")
     return 0 if result.complete else 1
 
 
@@ -404,6 +409,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help="a scenario TOML file, or builtin:NAME")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=_cmd_compare_ode)
+
+    from terramech._cli_render import register as register_render
+
+    register_render(sub)
 
     p = sub.add_parser(
         "demo",

@@ -1,0 +1,325 @@
+"""The ``terramech render`` and ``terramech replay`` subcommands.
+
+:func:`register` adds both to the top-level subparsers of
+:func:`terramech.cli.build_parser`. Bad input raises ``ValueError`` naming
+the flag, what was allowed, what came and the fix; ``terramech.cli.main``
+prints it on one line and exits with status 2. A machine with no working
+OpenGL backend gets one line too, and exit status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+import urllib.parse
+from typing import TextIO
+
+__all__ = ["register", "write_demo_video"]
+
+
+def _node(text: str | None) -> int | str | None:
+    """``--node``: an integer index or ``mean``."""
+    if text is None:
+        return None
+    if text.strip().lower() == "mean":
+        return "mean"
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(
+            f"--node must be a node index (0, 1, ...) or 'mean'; got {text!r}."
+        ) from None
+
+
+class _Progress:
+    """A one-line progress bar on a TTY: frames done, rate, time left."""
+
+    def __init__(self, stream: TextIO, label: str):
+        self.stream, self.label = stream, label
+        self.start = time.perf_counter()
+
+    def __call__(self, done: int, total: int) -> None:
+        elapsed = time.perf_counter() - self.start
+        rate = done / elapsed if elapsed > 0 else 0.0
+        left = (total - done) / rate if rate > 0 else 0.0
+        width = 30
+        filled = int(width * done / max(total, 1))
+        bar = "#" * filled + "-" * (width - filled)
+        self.stream.write(
+            f"\r{self.label} [{bar}] {done}/{total} frames, {rate:4.1f} fps, "
+            f"{left:4.0f} s left"
+        )
+        if done >= total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def _stride(value: str | None) -> int | None:
+    if value is None or value == "auto":
+        return None
+    try:
+        k = int(value)
+    except ValueError:
+        k = 0
+    if k < 1:
+        raise ValueError(
+            f"--terrain-stride must be 'auto' or an integer >= 1 (1: every grid "
+            f"point); got {value!r}."
+        )
+    return k
+
+
+#: Library argument names and the flags that set them.
+_FLAGS = {
+    "camera": "--camera",
+    "node": "--node",
+    "width": "--width",
+    "height": "--height",
+    "fps": "--fps",
+    "out": "--out",
+    "time": "--time",
+    "speed": "--speed",
+    "port": "--port",
+    "terrain_stride": "--terrain-stride",
+}
+
+
+def _flagged(func):
+    """Run a command, naming flags rather than arguments in its ValueErrors."""
+
+    def run(args: argparse.Namespace) -> int:
+        try:
+            return func(args)
+        except ValueError as error:
+            text = str(error)
+            for name, flag in _FLAGS.items():
+                for sep in (" must ", " = "):
+                    if text.startswith(name + sep):
+                        raise ValueError(flag + text[len(name) :]) from None
+            raise
+
+    run.__doc__ = func.__doc__
+    return run
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from terramech.render import (
+        BackendError,
+        Renderer,
+        check_output,
+        render_file,
+    )
+    from terramech.replay import load_recording
+
+    kind = check_output(args.out, args.width, args.height)
+    if kind == ".png" and args.fps is not None:
+        raise ValueError(
+            f"--fps applies to a GIF or MP4; got --fps {args.fps:g} with the PNG "
+            f"{args.out!r}. Drop --fps, or write a .gif or .mp4."
+        )
+    if kind != ".png" and args.time is not None:
+        raise ValueError(
+            f"--time selects the frame of a PNG; an {kind[1:].upper()} shows the whole "
+            f"run. Drop --time {args.time:g}, or write a .png."
+        )
+    node, stride = _node(args.node), _stride(args.terrain_stride)
+    recording = load_recording(args.results, node=node)
+    if args.time is not None:
+        recording.check_time(args.time, name="--time")
+    for note in recording.notes:
+        print(f"terramech render: note: {note}", file=sys.stderr)
+    try:
+        renderer = Renderer(
+            recording,
+            width=args.width,
+            height=args.height,
+            camera=args.camera,
+            quality=args.quality,
+            terrain_stride=stride,
+        )
+    except BackendError as error:
+        print(f"terramech: error: {error}", file=sys.stderr)
+        return 1
+    with renderer:
+        for name, why in renderer.backend.skipped:
+            print(
+                f"terramech render: the {name} backend does not work here ({why}); "
+                f"using {renderer.backend.name}.",
+                file=sys.stderr,
+            )
+        progress = (
+            _Progress(sys.stderr, f"rendering {args.out}")
+            if kind != ".png" and sys.stderr.isatty()
+            else None
+        )
+        start = time.perf_counter()
+        n = render_file(
+            recording,
+            args.out,
+            time=args.time,
+            fps=20.0 if args.fps is None else args.fps,
+            progress=progress,
+            renderer=renderer,
+        )
+        wall = time.perf_counter() - start
+    if not args.quiet:
+        print(
+            f"wrote {args.out}: {n} frame{'s' * (n != 1)}, {args.width} x "
+            f"{args.height}, {recording.label}; {wall:.1f} s ({n / wall:.1f} fps, "
+            f"{renderer.backend.name})"
+        )
+    return 0
+
+
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from terramech.replay import Replay, load_recording
+
+    recording = load_recording(args.results, node=_node(args.node))
+    for note in recording.notes:
+        print(f"terramech replay: note: {note}", file=sys.stderr)
+    web = True if args.web else (False if args.native else None)
+    if threading.current_thread() is threading.main_thread():
+        # SIGTERM stops the replay as Ctrl+C does: the server closes cleanly.
+        signal.signal(signal.SIGTERM, _interrupt)
+    with Replay(
+        recording,
+        web=web,
+        port=args.port,
+        speed=args.speed,
+        camera=args.camera,
+        terrain_stride=_stride(args.terrain_stride),
+    ) as replay:
+        if replay.kind == "web":
+            why = f" ({replay.reason})" if replay.reason else ""
+            print(
+                f"terramech replay: MuJoCo's web viewer{why}, on this machine only: "
+                f"{replay.address}",
+                flush=True,
+            )
+            port = urllib.parse.urlsplit(replay.address).port
+            print(
+                "terramech replay: open it in a browser on this machine, or from "
+                f"another through an SSH tunnel (ssh -L {port}:127.0.0.1:{port} "
+                "HOST); Ctrl+C stops it.",
+                flush=True,
+            )
+        replay.run()
+    return 0
+
+
+def write_demo_video(results, out, *, fps: float = 20.0) -> str | None:
+    """An MP4 of a run for ``terramech demo`` (640 x 480, the fast quality).
+
+    Args:
+        results: the run's results.nc.
+        out: the MP4 to write.
+        fps: frames per second.
+
+    Returns:
+        The path written, or None where no OpenGL backend works (a note on
+        stderr says why; the demo goes on without its video).
+    """
+    from terramech.render import BackendError, render_file
+
+    try:
+        render_file(results, out, fps=fps)
+    except BackendError as error:
+        print(f"terramech demo: note: no video: {error}", file=sys.stderr)
+        return None
+    return str(out)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("results", help="a results.nc written by `terramech run`")
+    p.add_argument(
+        "--node",
+        metavar="K|mean",
+        help="for a file with a node dimension: node index K, or the node mean "
+        "(default: mean there)",
+    )
+    p.add_argument(
+        "--camera",
+        default="track",
+        help="'track' (follows the chassis; default) or a model camera: overview, "
+        "chase, side, close_fl",
+    )
+    p.add_argument(
+        "--terrain-stride",
+        metavar="K|auto",
+        default=None,
+        help="draw every K-th terrain grid point (1: all; default auto: at most "
+        "40000 points, for speed)",
+    )
+
+
+def register(subparsers) -> None:
+    """Add ``render`` and ``replay`` to the top-level subparsers.
+
+    Args:
+        subparsers: what ``ArgumentParser.add_subparsers()`` returned.
+    """
+    p = subparsers.add_parser(
+        "render",
+        help="a PNG, GIF or MP4 of a recorded run (offscreen)",
+        description="Render a recorded run offscreen: a PNG of one time, or a GIF or "
+        "MP4 of the whole run, chosen by the suffix of --out. Tires are coloured "
+        "by mode (airborne grey, rigid blue, flexible red), arrows show wheel "
+        "loads (yellow) and drawbar pulls (green). OpenGL through EGL, else OSMesa "
+        "(or MUJOCO_GL=egl|osmesa|glfw).",
+    )
+    _common(p)
+    p.add_argument("--out", required=True, help="output file: .png, .gif or .mp4")
+    p.add_argument(
+        "--time", type=float, metavar="T", help="time of a PNG [s] (default: start)"
+    )
+    p.add_argument(
+        "--fps",
+        type=float,
+        metavar="F",
+        help="frames per second of a video (default 20)",
+    )
+    p.add_argument("--width", type=int, default=640, help="width [px] (default 640)")
+    p.add_argument("--height", type=int, default=480, help="height [px] (default 480)")
+    p.add_argument(
+        "--quality",
+        choices=("fast", "high"),
+        default="fast",
+        help="fast (default: no shadows, no anti-aliasing, thinned terrain) or high "
+        "(shadows, 4x anti-aliasing, every terrain point; a few fps)",
+    )
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=_flagged(_cmd_render))
+
+    p = subparsers.add_parser(
+        "replay",
+        help="watch a recorded run interactively (viewer, or web viewer)",
+        description="Replay a recorded run: MuJoCo's viewer where a display works "
+        "(space play/pause, arrows step, page up/down +-1 s, [ ] speed), else "
+        "MuJoCo's web viewer on 127.0.0.1 only, with its address printed.",
+    )
+    _common(p)
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--web", action="store_true", help="use the web viewer")
+    which.add_argument(
+        "--native", action="store_true", help="use MuJoCo's viewer (needs a display)"
+    )
+    p.add_argument(
+        "--port",
+        type=int,
+        default=0,
+        help="web viewer port (default: first free from 8080)",
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="playback speed x real time (default 1)",
+    )
+    p.set_defaults(func=_flagged(_cmd_replay))
