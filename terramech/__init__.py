@@ -55,8 +55,23 @@ _LAZY = {
     "terramech.ode": ("ODE_METHODS", "mass_stiffness", "simulate_ode"),
     "terramech.scenario": (
         "BUILTIN_SCENARIOS", "Scenario", "ScenarioError", "SoilSpec", "load_scenario",
-        "parse_scenario",
+        "nominal", "parse_scenario", "scenario_at", "scenarios_at",
     ),
+    "terramech.uncertainty": (
+        "MAX_NODES", "Nodes", "UncertainParameter", "Uncertainty", "UncertaintyError",
+        "parse_uncertainty",
+    ),
+    "terramech.batch": ("CopiesResult", "Copy", "simulate_copies"),
+    "terramech.study": (
+        "StudyResult", "node_copies", "run_nodes", "run_study", "study_summary",
+        "to_study_dataset", "write_study",
+    ),
+    "terramech.executors": (
+        "DaskExecutor", "Executor", "InProcessExecutor", "ProcessExecutor",
+        "make_executor",
+    ),
+    "terramech.study_plots": ("plot_bands", "plot_modes", "plot_pdfs", "plot_study"),
+    "terramech.paper": ("run_paper", "set_a", "set_b", "set_c", "set_d"),
     "terramech.runner": ("ground_of", "run_scenario", "scenario_heightfield"),
     "terramech.results": ("WHEEL_LABELS", "summary", "to_dataset", "write_results"),
     "terramech.compare": ("compare_ode", "dof_errors", "write_comparison"),

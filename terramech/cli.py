@@ -221,7 +221,46 @@ def _cmd_demo(args) -> int:
     video = write_demo_video(paths["results"], out / f"{scenario.name}.mp4")
     if video:
         print(f"  {video}")
-    return 0 if result.complete else 1
+    status = 0 if result.complete else 1
+
+    study = _demo_study(args)
+    print(f"\nThe collocation study: {study.name} ...")
+    status = max(status, _run_study(study, args, out=out / study.name))
+    return status
+
+
+#: What ``terramech demo`` adds to its car scenario: uncertain moisture.
+DEMO_UNCERTAINTY = """
+[uncertainty]
+method = "collocation"
+order = 4
+rule = "tensor"
+
+[[uncertainty.parameter]]
+name = "soil.moisture"
+distribution = "uniform"
+low = 0.0
+high = 30.0
+"""
+
+
+def _demo_study(args):
+    """The demo's study: ``--study``, or the car scenario with uncertain moisture."""
+    from terramech.scenario import BUILTIN_SCENARIOS, load_scenario, parse_scenario
+
+    if args.study != "auto":
+        study = load_scenario(args.study)
+        if study.uncertainty is None:
+            raise UsageError(
+                f"--study must be a scenario with an [uncertainty] table; got "
+                f"{args.study!r}, a deterministic one. Give e.g. "
+                "builtin:set-c-heavy-20-moisture."
+            )
+        return study
+    text = BUILTIN_SCENARIOS[args.scenario][1]
+    if "[uncertainty]" not in text:
+        text += DEMO_UNCERTAINTY
+    return parse_scenario(text, name=f"{args.scenario}-moisture")
 
 
 def _cmd_scenarios(args) -> int:
@@ -239,6 +278,8 @@ def _cmd_run(args) -> int:
     from terramech.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)  # refused before anything is written
+    if scenario.uncertainty is not None:
+        return _run_study(scenario, args)
     result, wall, terrain = run_scenario(scenario)
     paths = write_results(args.out, result, scenario, wall_time_s=wall, terrain=terrain)
     if not args.quiet:
@@ -258,6 +299,72 @@ def _cmd_run(args) -> int:
             file=sys.stderr,
         )
         return 1
+    return 0
+
+
+def _describe_study(scenario) -> str:
+    spec = scenario.uncertainty
+    names = ", ".join(p.name for p in spec.parameters)
+    if spec.method == "collocation":
+        how = f"collocation, {spec.rule} grid of order {spec.order}"
+    else:
+        how = f"Monte Carlo, {spec.samples} {spec.sampling} samples (seed {spec.seed})"
+    return f"{how}, {spec.nodes().n_nodes} nodes; uncertain: {names}"
+
+
+def _run_study(scenario, args, out=None) -> int:
+    """Run a scenario's [uncertainty] study into its folder; print what it did."""
+    from terramech.study import run_study, write_study
+
+    out = Path(args.out if out is None else out)
+    quiet = getattr(args, "quiet", False)
+
+    def say(message: str) -> None:
+        if not quiet:
+            print(f"  {message}", flush=True)
+
+    if not quiet:
+        print(f"{scenario.name}: {_describe_study(scenario)}", flush=True)
+    result = run_study(
+        scenario,
+        out,
+        executor=getattr(args, "executor", None),
+        chunk_size=getattr(args, "chunk_size", None),
+        quiet=quiet,
+        log=say,
+    )
+    paths = write_study(out, result)
+    if not quiet:
+        ran = result.nodes.n_nodes - result.nodes_resumed
+        print(
+            f"{scenario.name}: {ran} nodes run, {result.nodes_resumed} reused, in "
+            f"{result.wall_time_s:.2f} s; wrote"
+        )
+        for path in paths.values():
+            print(f"  {path}")
+    failures = result.failures()
+    if failures:
+        first = next(iter(failures.items()))
+        which = "the deterministic run" if first[0] < 0 else f"node {first[0]}"
+        print(
+            f"terramech: error: {len(failures)} run(s) stopped early and are NaN "
+            f"after that in {paths['results']}; {which}: {first[1]}",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def _cmd_paper(args) -> int:
+    from terramech.paper import run_paper
+
+    run_paper(
+        args.out,
+        quick=args.quick,
+        sets=args.sets,
+        executor=args.executor,
+        log=None if args.quiet else print,
+    )
     return 0
 
 
@@ -351,6 +458,31 @@ def _add_wheel_options(p: argparse.ArgumentParser, *, load_required: bool) -> No
     )
 
 
+def _chunk_size(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(
+            f"must be an integer >= 1 (nodes per lock-step batch); got {text!r}"
+        )
+    return value
+
+
+def _add_study_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--executor", default=None, metavar="NAME",
+        help="where the nodes of an [uncertainty] study run: inprocess (default), "
+        "processes[:N] (local processes), dask (a local dask cluster) or "
+        "dask://HOST:PORT (a running scheduler)",
+    )  # fmt: skip
+    p.add_argument(
+        "--chunk-size", type=_chunk_size, default=None, metavar="N",
+        help="nodes per lock-step batch and per checkpoint (default 64)",
+    )  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``terramech``."""
     parser = argparse.ArgumentParser(
@@ -391,14 +523,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_scenarios)
 
     p = sub.add_parser(
-        "run", help="run a deterministic car scenario (TOML file or builtin:NAME)",
+        "run", help="run a car scenario or an uncertainty study (TOML or builtin:NAME)",
         description="Drive the MuJoCo car through a scenario and write results.nc, "
-        "summary.json and plots into --out.",
+        "summary.json and plots into --out. A scenario with an [uncertainty] "
+        "table runs every node (one model copy each, in lock-step chunks), saves "
+        "each finished chunk under --out/checkpoints (the same command resumes "
+        "from them; delete that folder to start afresh), and adds mean and std "
+        "to the outputs.",
     )  # fmt: skip
     p.add_argument("scenario", help="a scenario TOML file, or builtin:NAME")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.add_argument(
+        "--quiet", action="store_true",
+        help="print nothing on success (no progress bar either)",
+    )  # fmt: skip
+    _add_study_options(p)
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser(
+        "paper", help="reproduce the paper's studies, Sets A to D",
+        description="Run Li & Sandu's uncertainty studies (MODEL.md section 9): "
+        "figures set-a-*.png ... set-d-*.png and timings.csv (collocation and "
+        "500-run Monte Carlo wall times beside the paper's) into --out.",
+    )  # fmt: skip
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument(
+        "--quick", action="store_true",
+        help="short runs and few Monte Carlo samples: a few minutes in all",
+    )  # fmt: skip
+    p.add_argument(
+        "--sets", default="abcd", metavar="LETTERS",
+        help="which sets to run, e.g. 'c' or 'ab' (default abcd)",
+    )  # fmt: skip
+    p.add_argument(
+        "--executor", default=None, metavar="NAME",
+        help="inprocess (default), processes[:N], dask or dask://HOST:PORT",
+    )  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="print nothing on success")
+    p.set_defaults(func=_cmd_paper)
 
     p = sub.add_parser(
         "compare-ode", help="run a scenario with MuJoCo and the hand-coded ODE",
@@ -416,14 +578,25 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "demo",
-        help="the built-in default study (a wheel-soil sweep)",
-        description="Run the built-in default study and save its plots.",
+        help="the built-in default study: a wheel-soil sweep, a car run and a "
+        "collocation study",
+        description="Run the built-in default study and save its plots: a "
+        "wheel-soil sweep, the car through builtin:set-c-heavy-20, and a "
+        "collocation study of it with uncertain soil moisture.",
     )
     p.add_argument("--out", default="demo", help="output folder (default ./demo)")
     p.add_argument(
         "--scenario", default="set-c-heavy-20",
         help="built-in car scenario to run (default set-c-heavy-20)",
     )  # fmt: skip
+    p.add_argument(
+        "--study", default="auto",
+        help="the collocation study to run: a scenario with [uncertainty] (file or "
+        "builtin:NAME), or auto (default): the car scenario with moisture uniform "
+        "on [0, 30] %%, collocation order 4 (for set-c-heavy-20 that is "
+        "builtin:set-c-heavy-20-moisture)",
+    )  # fmt: skip
+    _add_study_options(p)
     p.set_defaults(func=_cmd_demo)
     return parser
 

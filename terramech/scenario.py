@@ -21,7 +21,12 @@ unknown key is refused with a did-you-mean suggestion. Tables:
 - ``[run]``: ``speed`` [m/s], ``duration`` [s], ``timestep`` [s],
   ``start_x`` [m].
 
-``[uncertainty]`` belongs to the collocation runs and is refused here.
+- ``[uncertainty]``: uncertain inputs and the method (collocation or Monte
+  Carlo); see :mod:`terramech.uncertainty`. Every node is built as a
+  scenario while parsing, so a node outside a parameter's valid range
+  (moisture outside [0, 30] %, a stiffness <= 0, ...) is refused before
+  anything runs, naming the entry. :func:`scenarios_at` gives the nodes'
+  deterministic scenarios.
 
 >>> s = parse_scenario('[vehicle]\ncargo_mass = 2000\n[run]\nspeed = 20')
 >>> s.vehicle.cargo_mass, s.run.speed, type(s.terrain).__name__
@@ -30,14 +35,18 @@ unknown key is refused with a did-you-mean suggestion. Tables:
 
 from __future__ import annotations
 
+import copy
 import difflib
 import math
+import re
 import tomllib
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from pc import Normal as Normal_
 from terramech._validation import check_range
 from terramech.car import Run
 from terramech.soil import SOIL_NAMES, Soil
@@ -50,6 +59,7 @@ from terramech.terrain import (
     Stochastic,
 )
 from terramech.tire import Tire
+from terramech.uncertainty import Uncertainty, UncertaintyError, parse_uncertainty
 from terramech.vehicle import Vehicle
 
 __all__ = [
@@ -59,7 +69,10 @@ __all__ = [
     "ScenarioError",
     "SoilSpec",
     "load_scenario",
+    "nominal",
     "parse_scenario",
+    "scenario_at",
+    "scenarios_at",
 ]
 
 #: Largest time step accepted [s].
@@ -119,6 +132,8 @@ class Scenario:
         resolution: heightfield grid spacing [m].
         run: speed, duration, time step, start (:class:`terramech.car.Run`).
         text: the TOML source.
+        uncertainty: the ``[uncertainty]`` table, or None for a
+            deterministic run. The other fields are the nominal case.
     """
 
     name: str
@@ -129,6 +144,7 @@ class Scenario:
     resolution: float
     run: Run
     text: str = ""
+    uncertainty: Uncertainty | None = None
 
 
 # --------------------------------------------------------------------------
@@ -156,6 +172,7 @@ _TABLES = {
     "soil": _SOIL_KEYS,
     "terrain": _TERRAIN_KEYS,
     "run": _RUN_KEYS,
+    "uncertainty": (),
 }
 
 
@@ -438,16 +455,28 @@ def parse_scenario(text: str, name: str = "scenario") -> Scenario:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"the scenario is not valid TOML: {error}.") from None
-    if "uncertainty" in doc:
-        raise ScenarioError(
-            "the [uncertainty] table is not supported yet: `terramech run` runs "
-            "deterministic scenarios only. Remove [uncertainty] to run the nominal "
-            "case."
-        )
     _check_keys("", doc, tuple(_TABLES))
     for table, value in doc.items():
         if not isinstance(value, dict):
             raise ScenarioError(f"{table} must be a table ([{table}]); got {value!r}.")
+    scenario = _build(doc, name, text)
+    if "uncertainty" not in doc:
+        return scenario
+    stochastic = isinstance(scenario.terrain, Stochastic)
+    try:
+        spec = parse_uncertainty(
+            doc["uncertainty"], scenario.terrain.n_terms if stochastic else None
+        )
+    except UncertaintyError as error:
+        raise ScenarioError(str(error)) from None
+    _check_every(scenario.run, spec)
+    scenario = replace(scenario, uncertainty=spec)
+    _check_nodes(scenario, doc, spec)
+    return scenario
+
+
+def _build(doc: dict, name: str, text: str) -> Scenario:
+    """The deterministic scenario of a parsed document ([uncertainty] ignored)."""
     terrain, resolution = _terrain(doc.get("terrain", {}))
     return Scenario(
         name=name,
@@ -459,6 +488,129 @@ def parse_scenario(text: str, name: str = "scenario") -> Scenario:
         run=_run(doc.get("run", {})),
         text=text,
     )
+
+
+def _check_every(run: Run, spec: Uncertainty) -> None:
+    every = spec.output_interval / run.timestep
+    if abs(every - round(every)) > 1e-6 * every or round(every) < 1:
+        raise ScenarioError(
+            f"uncertainty.output_interval must be a whole number of time steps "
+            f"(run.timestep = {run.timestep:g} s); got {spec.output_interval:g} s."
+        )
+
+
+# --------------------------------------------------------------------------
+# Nodes as scenarios.
+
+_BUMP_PATH = re.compile(r"^terrain\.bumps\[(\d+)\]\.(\w+)$")
+
+
+def _set_path(doc: dict, path: str, value) -> None:
+    """Write one key path (``vehicle.damping``, ``terrain.bumps[1].x``) into doc."""
+    bump = _BUMP_PATH.match(path)
+    if bump:
+        index, key = int(bump.group(1)), bump.group(2)
+        bumps = doc.get("terrain", {}).get("bumps")
+        if not isinstance(bumps, list) or index >= len(bumps):
+            have = len(bumps) if isinstance(bumps, list) else 0
+            raise ScenarioError(
+                f"{path} names bump {index}, but the scenario lists {have} "
+                "[[terrain.bumps]]. Write the bumps out to make one uncertain."
+            )
+        bumps[index][key] = value
+        return
+    table, key = path.split(".", 1)
+    target = doc.setdefault(table, {})
+    if path == "terrain.field":
+        target.pop("seed", None)
+        target["field"] = list(value)
+    else:
+        target[key] = value
+
+
+def _apply(doc: dict, values: Mapping[str, object], name: str, text: str) -> Scenario:
+    node = copy.deepcopy(doc)
+    node.pop("uncertainty", None)
+    for path, value in values.items():
+        _set_path(node, path, value)
+    return _build(node, name, text)
+
+
+def scenario_at(scenario: Scenario, values: Mapping[str, object]) -> Scenario:
+    r"""The deterministic scenario with some key paths set, e.g. at a node.
+
+    Args:
+        scenario: a scenario parsed from TOML (its ``text`` is rebuilt).
+        values: key path -> value (``terrain.field``: the KL coordinates).
+
+    Returns:
+        The scenario without ``[uncertainty]``, validated like any other.
+
+    >>> s = parse_scenario('[soil]\nmoisture = 10')
+    >>> scenario_at(s, {"soil.moisture": 20.0}).soil.moisture
+    20.0
+    """
+    return scenarios_at(scenario, [values])[0]
+
+
+def scenarios_at(
+    scenario: Scenario, values: Sequence[Mapping[str, object]]
+) -> list[Scenario]:
+    """:func:`scenario_at` for many nodes (the TOML text is parsed once)."""
+    doc = tomllib.loads(scenario.text)
+    return [_apply(doc, v, scenario.name, scenario.text) for v in values]
+
+
+def nominal(scenario: Scenario) -> Scenario:
+    """The deterministic run: the scenario as written, without ``[uncertainty]``."""
+    return replace(scenario, uncertainty=None)
+
+
+def _which(spec: Uncertainty, message: str) -> str:
+    """The entries a node's error is about (by the key path the message names)."""
+    named = [p for p in spec.parameters if p.name in message]
+    if not named and "terrain.xi" in message:
+        named = [p for p in spec.parameters if p.name == "terrain.field"]
+    chosen = named or list(spec.parameters)
+    return ", ".join(p.entry for p in chosen)
+
+
+def _check_nodes(scenario: Scenario, doc: dict, spec: Uncertainty) -> None:
+    """Build every node (and a uniform's ends) as a scenario; refuse a bad one."""
+    for p in spec.parameters:
+        if isinstance(p.distribution, Normal_):
+            continue
+        for end, value in (("low", p.distribution.low), ("high", p.distribution.high)):
+            v = (value,) * p.size if p.name == "terrain.field" else value
+            try:
+                _apply(doc, {p.name: v}, scenario.name, "")
+            except ScenarioError as error:
+                raise ScenarioError(
+                    f"{p.entry}: its {end} end {value:g} leaves the valid range: "
+                    f"{error} Keep the distribution inside the parameter's range."
+                ) from None
+    nodes = spec.nodes()
+    fix = (
+        "Narrow the distribution or lower uncertainty.order."
+        if spec.method == "collocation"
+        else "Narrow the distribution (a normal's tails reach any value)."
+    )
+    for i in range(nodes.n_nodes):
+        values = nodes.values(i)
+        try:
+            _apply(doc, values, scenario.name, "")
+        except ScenarioError as error:
+            shown = ", ".join(f"{k} = {_fmt(v)}" for k, v in values.items())
+            raise ScenarioError(
+                f"{_which(spec, str(error))}: node {i} of {nodes.n_nodes} ({shown}) "
+                f"leaves the valid range: {error} {fix}"
+            ) from None
+
+
+def _fmt(value) -> str:
+    if isinstance(value, tuple):
+        return "[" + ", ".join(f"{v:.4g}" for v in value) + "]"
+    return f"{value:.6g}"
 
 
 def load_scenario(source: str | Path) -> Scenario:
@@ -541,6 +693,35 @@ speed = 10.0
 duration = 5.0
 """
 
+
+def _set_c_study(cargo: float, speed: float, what: str) -> tuple[str, str]:
+    """Set C with one uncertain soil or tire input (MODEL.md sections 3, 4, 9)."""
+    weight = "heavy" if cargo else "light"
+    entry = {
+        "moisture": ('"soil.moisture"', 0.0, 30.0, "moisture uniform on [0, 30] %"),
+        "pagp": (
+            '"tire.ground_pressure"',
+            150e3,
+            250e3,
+            "p_agp uniform on [150, 250] kPa",
+        ),
+    }[what]
+    name, low, high, label = entry
+    text = (
+        f"# Li & Sandu Set C, {label}: collocation (MODEL.md 9).\n"
+        f"[vehicle]\ncargo_mass = {cargo:g}\n\n"
+        '[terrain]\nkind = "sinusoidal"\n\n'
+        f"[run]\nspeed = {speed:g}\nduration = 5.0\n\n"
+        '[uncertainty]\nmethod = "collocation"\norder = 4\nrule = "tensor"\n\n'
+        f"[[uncertainty.parameter]]\nname = {name}\n"
+        f'distribution = "uniform"\nlow = {low:g}\nhigh = {high:g}\n'
+    )
+    return (
+        f"Set C study, {weight} cargo, {speed:g} m/s: {label}, collocation order 4",
+        text,
+    )
+
+
 #: Built-in scenarios: name -> (one-line description, TOML text).
 BUILTIN_SCENARIOS: dict[str, tuple[str, str]] = {
     "set-c-light-10": _set_c(0, 10),
@@ -553,4 +734,6 @@ BUILTIN_SCENARIOS: dict[str, tuple[str, str]] = {
         "sinusoidal mean plus a random field (4 KL terms, seed 1), heavy cargo",
         _STOCHASTIC,
     ),
+    "set-c-heavy-20-moisture": _set_c_study(2000, 20, "moisture"),
+    "set-c-light-10-pagp": _set_c_study(0, 10, "pagp"),
 }

@@ -274,9 +274,11 @@ def _solve_flexible(out, idx, W, N0, z0, ws, x0, rtol, points):
     def slope(s, v, a):
         return np.maximum(v[0] - N0i[a], 1e-9 * Wi[a]) / np.maximum(s, 1e-12)
 
-    if x0 is None:
-        half_flat = (Wi - N0i) / (2.0 * sub.p_agp * sub.b)
-        x0 = half_flat**2 / (2.0 * sub.R)
+    # Each wheel starts from its own warm deflection where it has one (> 0),
+    # else from the flat patch that would carry W - N0 at p_agp.
+    half_flat = (Wi - N0i) / (2.0 * sub.p_agp * sub.b)
+    guess = half_flat**2 / (2.0 * sub.R)
+    x0 = guess if x0 is None else np.where(x0 > 0.0, x0, guess)
     root = solve_increasing(
         evaluate,
         residual,
@@ -383,9 +385,7 @@ def solve_load(
     flex = np.flatnonzero(deforms)
     if flex.size:
         warm = _warm(warm_start, "deflection", shape)
-        x0 = None if warm is None else np.where(warm[flex] > 0.0, warm[flex], np.nan)
-        if x0 is not None and np.any(np.isnan(x0)):
-            x0 = None
+        x0 = None if warm is None else warm[flex]
         _solve_flexible(out, flex, W, N0, z0f, ws, x0, rtol, quadrature_points)
     return out.state(shape)
 
@@ -527,9 +527,7 @@ def solve_gap(
     N0_full[idx] = N0[deforms]
     z0_full[idx] = z0f[flex_local]
     warm_d = _warm(warm_start, "deflection", shape)
-    x0 = None
-    if warm_d is not None and np.all(warm_d[idx] > 0.0):
-        x0 = warm_d[idx]
+    x0 = None if warm_d is None else warm_d[idx]
     _solve_flexible(out, idx, W_full, N0_full, z0_full, ws, x0, rtol, quadrature_points)
     out.critical_pressure[idx] = _critical_pressure(W_full[idx], ws.take(idx))
     return out.state(shape)

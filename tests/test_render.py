@@ -292,6 +292,54 @@ def test_node_selection(node_results, tmp_path):
 
 
 #: A study: one KL term of a random terrain, two collocation nodes.
+STUDY = """
+[terrain]
+kind = "stochastic"
+std = 0.05
+kl_terms = 1
+[run]
+speed = 20.0
+duration = 0.3
+[uncertainty]
+order = 1
+[[uncertainty.parameter]]
+name = "terrain.field"
+"""
+
+
+def test_node_terrain_is_rebuilt_per_node(tmp_path):
+    """Each node drove its own terrain; the recording rebuilds that one."""
+    import xarray as xr
+
+    from terramech.scenario import scenario_at
+
+    study = parse_scenario(STUDY, name="study")
+    nodes = study.uncertainty.nodes()
+    runs = []
+    for i in range(nodes.n_nodes):
+        scenario = scenario_at(study, nodes.values(i))
+        run = run_scenario(scenario)
+        runs.append(to_dataset(run[0], scenario, wall_time_s=run[1]))
+    ds = xr.concat(runs, dim="node")
+    for name in ("heave", "pitch", "roll", "travel", "compression", "bounce",
+                 "terrain_height", "wheel_load", "drawbar_pull"):  # fmt: skip
+        ds[f"{name}_mean"] = (ds[name] * xr.DataArray(nodes.weights, dims="node")).sum(
+            "node"
+        )
+    ds.attrs["scenario_toml"] = STUDY
+    path = tmp_path / "results.nc"
+    ds.to_netcdf(path, engine="netcdf4")
+
+    recs = [load_recording(path, node=i) for i in range(nodes.n_nodes)]
+    for rec, run in zip(recs, runs, strict=True):
+        assert rec.terrain_error < 1e-6, rec.notes  # its own terrain, exactly
+        np.testing.assert_array_equal(rec.terrain_height, run["terrain_height"])
+    assert not np.allclose(recs[0].heightfield.heights, recs[1].heightfield.heights)
+    mean = load_recording(path, node="mean")  # the mean field: xi = 0
+    assert mean.terrain_error < 1e-6 and not mean.notes
+    assert mean.scenario.terrain.xi == (0.0,)
+    frame = render_frames(path, [0.2], node=1, width=160, height=120)
+    assert frame.shape == (1, 120, 160, 3) and frame.std() > 10
 
 
 def test_node_errors(node_results, results):

@@ -89,7 +89,7 @@ def test_terrain_kinds_and_soils():
         ("[vehicle]\nsprung_mas = 1", "unknown key 'vehicle.sprung_mas'. Did you mean 'sprung_mass'?"),
         ("[vehicel]\n", "unknown table [vehicel]. Did you mean 'vehicle'?"),
         ("[terrain]\nkind = 'bumpy'", "Did you mean 'bump'?"),
-        ("[uncertainty]\nmethod = 'collocation'", "[uncertainty] table is not supported yet"),
+        ("[uncertainty]\nmethod = 'collocation'", "uncertainty needs at least one [[uncertainty.parameter]] entry"),
         ("[run]\nspeed = 'fast'", "run.speed must be a number; got 'fast'"),
         ("[soil]\nname = 'snow'\nmoisture = 10", "soil.moisture applies only to"),
         ("[run\n", "not valid TOML"),

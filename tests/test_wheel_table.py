@@ -43,6 +43,11 @@ def test_table_matches_the_direct_solve(moisture, slip, rebound):
     # not monotone and the direct answer depends on its start).
     ok = direct.status == Status.OK
     assert ok.mean() > 0.75  # the wettest soil bottoms out past 0.11 m
+    # Near bottoming out (deflections of 0.1 m and more) N(delta) flattens:
+    # a 1e-6 W tolerance on N then leaves the torque free by far more, and
+    # two correct solves differ there. Compare where the forces are well
+    # conditioned.
+    ok &= direct.deflection < 0.1
     assert_close_to_direct(tabled[ok], direct[ok])
     np.testing.assert_array_equal(tabled.status[ok], Status.OK)
     if 15.0 <= moisture <= 25.0:  # both models are met over these gaps

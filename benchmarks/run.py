@@ -1,0 +1,267 @@
+"""How close to the limit, and against the alternatives: every speed figure.
+
+Run: ``.venv/bin/python benchmarks/run.py [--quick] [--json FILE]``.
+
+Everything is measured in one process, side by side, as medians of repeated
+runs, because this machine is shared and noisy: ratios measured together
+hold, absolute times drift. The figures, under stable keys in the JSON:
+
+1. ``coupled_over_bare_step``: 64 copies of the car stepped by
+   ``mujoco.batch`` with springs only (no soil, no Python per step) against
+   the same 64 copies with the soil coupling (``terramech.batch``); goal <= 2.
+2. ``batched_speedup_vs_loop``: 64 nodes in lock step against the same 64
+   run one copy at a time with ``terramech.car.simulate``; goal >= 10.
+3. ``mujoco_speedup_vs_ode``: the MuJoCo car against the scipy ODE of the
+   same scenario at equal accuracy (both measured against a reference run
+   of the ODE at rtol 1e-10; the ODE's tolerance is the loosest that is at
+   least as accurate as MuJoCo at 1 ms); goal >= 5. Also
+   ``mujoco_batched_speedup_vs_ode``: the same with MuJoCo's time per run
+   when 64 runs step in lock step, as a study runs them.
+4. ``wheel_evals_per_s_vectorised``, ``wheel_evals_per_s_scalar`` and
+   ``vectorised_speedup``: wheel solves per second, 10^4 wheels in one call
+   against a loop of single wheels; and ``table_evals_per_s``, the same
+   through the tabulated response.
+5. ``collocation_*`` and ``montecarlo_*``: Set C heavy cargo at 20 m/s with
+   uncertain moisture, collocation against 500-run Monte Carlo, and the wall
+   time against the node count and the number of workers.
+6. ``peak_memory_per_node_mb``: resident memory per lock-step node.
+
+The machine's description is under ``machine``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from terramech import Soil, Tire, solve_gap
+from terramech.batch import Copy, simulate_copies
+from terramech.car import Run, SoilGround, load_model, run_heightfield, simulate
+from terramech.compare import dof_errors
+from terramech.ode import simulate_ode
+from terramech.terrain import Sinusoidal
+from terramech.vehicle import Vehicle
+from terramech.wheel_table import WheelTable
+
+HEAVY = Vehicle(cargo_mass=2000.0)
+
+
+def _median(func, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def machine() -> dict[str, object]:
+    """What ran the benchmark."""
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "mujoco": mujoco.__version__,
+    }
+
+
+def _copies(n: int, run: Run, vehicle: Vehicle = HEAVY) -> list[Copy]:
+    hf = run_heightfield(Sinusoidal(), vehicle, run)
+    return [Copy(hf, vehicle, SoilGround(), run) for _ in range(n)]
+
+
+def bench_batch(n: int, duration: float, repeats: int) -> dict[str, float]:
+    """Figures 1 and 2: bare batch step, coupled batch step, and the loop."""
+    run = Run(speed=20.0, duration=duration)
+    copies = _copies(n, run)
+    model = load_model(HEAVY, copies[0].heightfield)
+    model.opt.timestep = run.timestep
+    batch = mujoco.batch.Batch(model, n, nthread=1, persistent=True)
+    batch.forward()
+
+    def bare():
+        for _ in range(run.n_steps):
+            batch.step()
+
+    t_bare = _median(bare, repeats) / (run.n_steps * n)
+    simulate_copies(copies[:1])  # build the wheel table once, outside the timing
+    t_coupled = _median(lambda: simulate_copies(copies), repeats) / (run.n_steps * n)
+    loop_copies = copies[: max(4, n // 8)]
+    ground = SoilGround()
+
+    def loop():
+        for c in loop_copies:
+            simulate(c.heightfield, vehicle=c.vehicle, ground=ground, run=c.run)
+
+    t_loop = _median(loop, 1) / (run.n_steps * len(loop_copies))
+    return {
+        "copies": n,
+        "bare_step_us_per_copy": t_bare * 1e6,
+        "coupled_step_us_per_copy": t_coupled * 1e6,
+        "coupled_over_bare_step": t_coupled / t_bare,
+        "loop_step_us_per_copy": t_loop * 1e6,
+        "batched_speedup_vs_loop": t_loop / t_coupled,
+    }
+
+
+def bench_ode(duration: float) -> dict[str, float]:
+    """Figure 3: MuJoCo against the ODE at equal accuracy."""
+    run = Run(speed=20.0, duration=duration)
+    hf = run_heightfield(Sinusoidal(), HEAVY, run)
+    ground = SoilGround()
+    reference = simulate_ode(
+        hf, vehicle=HEAVY, ground=ground, run=run, rtol=1e-10, atol=1e-12
+    )
+    start = time.perf_counter()
+    mj = simulate(hf, vehicle=HEAVY, ground=ground, run=run)
+    t_mj = time.perf_counter() - start
+    err_mj = max(e["relative_error"] for e in dof_errors(mj, reference).values())
+    chosen = None
+    for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
+        start = time.perf_counter()
+        ode = simulate_ode(
+            hf, vehicle=HEAVY, ground=ground, run=run, rtol=rtol, atol=rtol * 1e-3
+        )
+        t_ode = time.perf_counter() - start
+        err = max(e["relative_error"] for e in dof_errors(ode, reference).values())
+        if err <= err_mj:
+            chosen = (rtol, t_ode, err)
+            break
+    if chosen is None:
+        chosen = (rtol, t_ode, err)
+    # What a study does: many runs in lock step. The time per run of 64
+    # copies of the same scenario, against the ODE's one run.
+    copies = [Copy(hf, HEAVY, ground, run) for _ in range(64)]
+    start = time.perf_counter()
+    simulate_copies(copies)
+    t_batched = (time.perf_counter() - start) / len(copies)
+    return {
+        "mujoco_batched_run_s": t_batched,
+        "mujoco_batched_speedup_vs_ode": chosen[1] / t_batched,
+        "mujoco_run_s": t_mj,
+        "mujoco_error_vs_reference": err_mj,
+        "ode_rtol_at_equal_accuracy": chosen[0],
+        "ode_run_s": chosen[1],
+        "ode_error_vs_reference": chosen[2],
+        "mujoco_speedup_vs_ode": chosen[1] / t_mj,
+    }
+
+
+def bench_wheels(n_vec: int, n_loop: int, repeats: int) -> dict[str, float]:
+    """Figure 4: wheel solves per second, one call against a loop."""
+    rng = np.random.default_rng(0)
+    gaps = rng.uniform(0.005, 0.12, n_vec)
+    tire, soil, k1 = Tire(), Soil.michigan_sandy_loam(15.0), 250e3
+    t_vec = _median(lambda: solve_gap(gaps, tire, soil, k1), repeats) / n_vec
+
+    def loop():
+        for g in gaps[:n_loop]:
+            solve_gap(g, tire, soil, k1)
+
+    t_loop = _median(loop, repeats) / n_loop
+    table = WheelTable.build(tire, soil, k1)
+    t_table = _median(lambda: table.solve(gaps), repeats) / n_vec
+    return {
+        "wheel_evals_per_s_vectorised": 1 / t_vec,
+        "wheel_evals_per_s_scalar": 1 / t_loop,
+        "vectorised_speedup": t_loop / t_vec,
+        "table_evals_per_s": 1 / t_table,
+    }
+
+
+_MEMORY_PROBE = """
+import resource, sys
+from terramech.car import Run, SoilGround, run_heightfield
+from terramech.batch import Copy, simulate_copies
+from terramech.terrain import Sinusoidal
+from terramech.vehicle import Vehicle
+n, duration = int(sys.argv[1]), float(sys.argv[2])
+v, run = Vehicle(cargo_mass=2000.0), Run(speed=20.0, duration=duration)
+hf = run_heightfield(Sinusoidal(), v, run)
+simulate_copies([Copy(hf, v, SoilGround(), run) for _ in range(n)])
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def bench_memory(small: int, large: int, duration: float) -> dict[str, float]:
+    """Figure 6: peak resident memory per node, from two node counts."""
+    rss = {}
+    for n in (small, large):
+        out = subprocess.run(
+            [sys.executable, "-c", _MEMORY_PROBE, str(n), str(duration)],
+            capture_output=True, text=True, check=True, timeout=1200,
+        )  # fmt: skip
+        rss[n] = int(out.stdout.strip().splitlines()[-1]) / 1024.0  # kB -> MB
+    return {
+        "peak_memory_mb_small": rss[small],
+        "peak_memory_mb_large": rss[large],
+        "peak_memory_per_node_mb": (rss[large] - rss[small]) / (large - small),
+        "memory_duration_s": duration,
+    }
+
+
+def _show(figures: dict, key: str, note: str = "") -> None:
+    print(f"   {key:<30} {figures[key]:12.4g}  {note}".rstrip())
+
+
+def _show(figures: dict, key: str, note: str = "") -> None:
+    print(f"   {key:<30} {figures[key]:12.4g}  {note}".rstrip())
+
+
+def main(argv: list[str] | None = None) -> dict[str, object]:
+    """Measure, print and return every figure."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="short runs (a minute)")
+    parser.add_argument("--json", metavar="FILE", help="also write the figures here")
+    args = parser.parse_args(argv)
+    quick = args.quick
+    figures: dict[str, object] = {"machine": machine(), "quick": quick}
+
+    print("1-2. 64 copies: bare batch step, coupled step, one copy at a time")
+    figures.update(bench_batch(64, 0.2 if quick else 1.0, 1 if quick else 3))
+    for key in ("bare_step_us_per_copy", "coupled_step_us_per_copy"):
+        _show(figures, key)
+    _show(figures, "loop_step_us_per_copy")
+    _show(figures, "coupled_over_bare_step", "(goal <= 2)")
+    _show(figures, "batched_speedup_vs_loop", "(goal >= 10)")
+
+    print("3. MuJoCo against the ODE at equal accuracy (Set C heavy, 20 m/s)")
+    figures.update(bench_ode(0.5 if quick else 2.0))
+    for key in ("mujoco_run_s", "mujoco_error_vs_reference"):
+        _show(figures, key)
+    for key in ("ode_rtol_at_equal_accuracy", "ode_run_s", "ode_error_vs_reference"):
+        _show(figures, key)
+    _show(figures, "mujoco_speedup_vs_ode", "(goal >= 5)")
+    _show(figures, "mujoco_batched_run_s", "(per run, 64 in lock step)")
+    _show(figures, "mujoco_batched_speedup_vs_ode")
+
+    print("4. wheel solves per second")
+    figures.update(bench_wheels(2000 if quick else 10_000, 40 if quick else 200, 3))
+    for key in ("wheel_evals_per_s_vectorised", "wheel_evals_per_s_scalar"):
+        _show(figures, key)
+    _show(figures, "table_evals_per_s")
+    _show(figures, "vectorised_speedup")
+
+    print("6. peak memory per node")
+    figures.update(bench_memory(8, 64 if quick else 256, 0.1 if quick else 0.5))
+    _show(figures, "peak_memory_per_node_mb")
+
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
+    return figures
+
+
+if __name__ == "__main__":
+    main()
