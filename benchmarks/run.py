@@ -21,9 +21,11 @@ hold, absolute times drift. The figures, under stable keys in the JSON:
    ``vectorised_speedup``: wheel solves per second, 10^4 wheels in one call
    against a loop of single wheels; and ``table_evals_per_s``, the same
    through the tabulated response.
-5. ``collocation_*`` and ``montecarlo_*``: Set C heavy cargo at 20 m/s with
-   uncertain moisture, collocation against 500-run Monte Carlo, and the wall
-   time against the node count and the number of workers.
+5. ``collocation_vs_montecarlo``: Set C heavy cargo at 20 m/s with uncertain
+   moisture, collocation (orders 2 to 6) against 500-run Monte Carlo
+   (``benchmarks/bench_collocation.py``); ``study_wall_s_by_nodes``: a study's
+   wall time for 16 to 1024 nodes; ``study_wall_s_by_workers``: in-process
+   against two local processes.
 6. ``peak_memory_per_node_mb``: resident memory per lock-step node.
 
 The machine's description is under ``machine``.
@@ -181,6 +183,49 @@ def bench_wheels(n_vec: int, n_loop: int, repeats: int) -> dict[str, float]:
     }
 
 
+_STUDY = """[vehicle]
+cargo_mass = 2000
+[run]
+speed = 20
+duration = {duration}
+[uncertainty]
+method = "montecarlo"
+samples = {samples}
+seed = 0
+[[uncertainty.parameter]]
+name = "soil.moisture"
+distribution = "uniform"
+low = 0.0
+high = 30.0
+"""
+
+
+def bench_scaling(counts: tuple[int, ...], duration: float) -> dict[str, object]:
+    """Figure 5b: study wall time against node count and against workers."""
+    from terramech.scenario import parse_scenario
+    from terramech.study import run_study
+
+    def wall(samples: int, **kw) -> float:
+        scenario = parse_scenario(_STUDY.format(duration=duration, samples=samples))
+        start = time.perf_counter()
+        run_study(scenario, **kw)
+        return time.perf_counter() - start
+
+    by_nodes = {n: wall(n) for n in counts}
+    n = counts[1] if len(counts) > 1 else counts[0]
+    by_workers = {
+        "inprocess": wall(n, chunk_size=max(1, n // 2)),
+        "processes:2": wall(n, executor="processes:2", chunk_size=max(1, n // 2)),
+    }
+    return {
+        "scaling_duration_s": duration,
+        "study_wall_s_by_nodes": by_nodes,
+        "study_wall_s_per_node": {k: v / k for k, v in by_nodes.items()},
+        "study_nodes_for_workers": n,
+        "study_wall_s_by_workers": by_workers,
+    }
+
+
 _MEMORY_PROBE = """
 import resource, sys
 from terramech.car import Run, SoilGround, run_heightfield
@@ -253,6 +298,24 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
         _show(figures, key)
     _show(figures, "table_evals_per_s")
     _show(figures, "vectorised_speedup")
+
+    print(
+        "5. collocation against 500-run Monte Carlo (benchmarks/bench_collocation.py)"
+    )
+    sys.path.insert(0, str(Path(__file__).parent))
+    import bench_collocation
+
+    figures["collocation_vs_montecarlo"] = bench_collocation.main(
+        ["--quick"] if quick else []
+    )
+    print("5b. study wall time against nodes and workers (Monte Carlo draws)")
+    counts = (16, 64) if quick else (16, 64, 256, 1024)
+    figures.update(bench_scaling(counts, 0.2 if quick else 0.5))
+    for n, t in figures["study_wall_s_by_nodes"].items():
+        print(f"   {n:5d} nodes  {t:8.1f} s  ({t / n * 1e3:7.1f} ms per node)")
+    for name, t in figures["study_wall_s_by_workers"].items():
+        print(f"   {figures['study_nodes_for_workers']} nodes on {name:<12} {t:8.1f} s")
+    print("   (2 vCPUs give about one core of throughput: workers cannot scale here)")
 
     print("6. peak memory per node")
     figures.update(bench_memory(8, 64 if quick else 256, 0.1 if quick else 0.5))
