@@ -227,7 +227,7 @@ def bench_scaling(counts: tuple[int, ...], duration: float) -> dict[str, object]
 
 
 _MEMORY_PROBE = """
-import resource, sys
+import sys
 from terramech.car import Run, SoilGround, run_heightfield
 from terramech.batch import Copy, simulate_copies
 from terramech.terrain import Sinusoidal
@@ -236,7 +236,10 @@ n, duration = int(sys.argv[1]), float(sys.argv[2])
 v, run = Vehicle(cargo_mass=2000.0), Run(speed=20.0, duration=duration)
 hf = run_heightfield(Sinusoidal(), v, run)
 simulate_copies([Copy(hf, v, SoilGround(), run) for _ in range(n)])
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+# VmHWM, not ru_maxrss: Linux carries ru_maxrss over from the parent
+# across exec, VmHWM belongs to the new address space.
+with open("/proc/self/status") as status:
+    print([line.split()[1] for line in status if line.startswith("VmHWM")][0])
 """
 
 

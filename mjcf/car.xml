@@ -22,6 +22,10 @@
     <flag contact="disable"/>
   </option>
 
+  <!-- Seven DOF and no contacts need little scratch memory: a small arena
+       keeps each of many model copies light (the default is 13 MB). -->
+  <size memory="512K"/>
+
   <statistic center="0 0 0.8" extent="4" meansize="0.3"/>
 
   <default>

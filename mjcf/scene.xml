@@ -22,7 +22,7 @@
 
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.45 0.62 0.82"
-             rgb2="0.05 0.08 0.12" width="512" height="3072"/>
+             rgb2="0.05 0.08 0.12" width="64" height="384"/>
     <texture name="soil" type="2d" builtin="checker" mark="edge"
              rgb1="0.46 0.37 0.26" rgb2="0.42 0.33 0.23" markrgb="0.3 0.24 0.17"
              width="300" height="300"/>
