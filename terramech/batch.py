@@ -219,7 +219,7 @@ def _stacked_ground(grounds: Sequence[Ground]) -> Ground:
 
 
 def _models(copies: Sequence[Copy]) -> list[mujoco.MjModel]:
-    """One model per copy: compiled once per grid shape, then copied and edited.
+    """A model per copy: compiled once per grid shape, then copied and edited.
 
     A copy of a compiled model with another vehicle applied
     (:func:`~terramech.vehicle.apply_vehicle` rewrites every vehicle field
@@ -227,9 +227,21 @@ def _models(copies: Sequence[Copy]) -> list[mujoco.MjModel]:
     model :func:`~terramech.car.load_model` compiles for that copy.
     """
     compiled: dict[tuple[int, int], tuple[mujoco.MjModel, Heightfield]] = {}
+    # Copies on one grid with equal vehicles share one model: MuJoCo only
+    # reads a model while stepping, and a study's nodes often differ in the
+    # soil alone.
+    shared: dict[tuple, mujoco.MjModel] = {}
     models = []
     for c in copies:
         hf = c.heightfield
+        try:
+            same = (id(hf), c.vehicle, c.run.timestep)
+            hash(same)
+        except TypeError:  # a vehicle holding arrays: no sharing
+            same = None
+        if same is not None and same in shared:
+            models.append(shared[same])
+            continue
         key = hf.data.shape
         if key not in compiled:
             model = load_model(c.vehicle, hf)
@@ -242,6 +254,8 @@ def _models(copies: Sequence[Copy]) -> list[mujoco.MjModel]:
             apply_vehicle(model, c.vehicle)
         model.opt.timestep = c.run.timestep
         models.append(model)
+        if same is not None:
+            shared[same] = model
     return models
 
 
