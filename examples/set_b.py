@@ -9,30 +9,12 @@ Figures set-b-*.png go into --out; this set's rows replace its old ones in
 --out/timings.csv (collocation and Monte Carlo wall times beside the paper's).
 """
 
-from __future__ import annotations
-
-import argparse
-from pathlib import Path
-
-from terramech.paper import Settings, set_b, write_timings
+from terramech.paper import example_main
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run Set B; returns the exit status."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="paper", help="output folder (default paper)")
-    parser.add_argument("--quick", action="store_true", help="short runs, few samples")
-    parser.add_argument(
-        "--executor",
-        default=None,
-        help="inprocess, processes[:N], dask, dask://HOST:PORT",
-    )
-    args = parser.parse_args(argv)
-    settings = Settings(quick=args.quick, executor=args.executor, log=print)
-    rows = set_b(args.out, settings)
-    path = write_timings(Path(args.out) / "timings.csv", rows)
-    print(f"wrote {path} ({len(rows)} rows) and the set-b-*.png figures")
-    return 0
+    return example_main("b", argv)
 
 
 if __name__ == "__main__":

@@ -39,6 +39,7 @@ Carlo time to 500 runs.
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
 import os
@@ -66,6 +67,7 @@ __all__ = [
     "SETS",
     "TIMING_COLUMNS",
     "Settings",
+    "example_main",
     "run_paper",
     "set_a",
     "set_b",
@@ -623,3 +625,32 @@ def run_paper(
         f"in {time.perf_counter() - start:.0f} s"
     )
     return rows
+
+
+def example_main(letter: str, argv: list[str] | None = None) -> int:
+    """The command line of ``examples/set_<letter>.py``: run one set.
+
+    Args:
+        letter: ``"a"``, ``"b"``, ``"c"`` or ``"d"``.
+        argv: the arguments (default ``sys.argv[1:]``): ``--out DIR``,
+            ``--quick``, ``--executor NAME``.
+
+    Returns:
+        The exit status.
+    """
+    parser = argparse.ArgumentParser(
+        description=f"Li & Sandu (2007) Set {letter.upper()} (MODEL.md section 9)."
+    )
+    parser.add_argument("--out", default="paper", help="output folder (default paper)")
+    parser.add_argument("--quick", action="store_true", help="short runs, few samples")
+    parser.add_argument(
+        "--executor",
+        default=None,
+        help="inprocess, processes[:N], dask, dask://HOST:PORT",
+    )
+    args = parser.parse_args(argv)
+    settings = Settings(quick=args.quick, executor=args.executor, log=print)
+    rows = SETS[letter](args.out, settings)
+    path = write_timings(Path(args.out) / "timings.csv", rows)
+    print(f"wrote {path} ({len(rows)} rows) and the set-{letter}-*.png figures")
+    return 0
