@@ -46,6 +46,7 @@ ground, so that the call keeps its shape and its table).
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 
@@ -75,20 +76,10 @@ from terramech.wheel import Mode, WheelState, solve_load
 
 __all__ = ["RECORDED_WHEEL_FIELDS", "CopiesResult", "Copy", "simulate_copies"]
 
-#: The :class:`~terramech.wheel.WheelState` fields recorded for every wheel.
-RECORDED_WHEEL_FIELDS = (
-    "mode",
-    "status",
-    "converged",
-    "load",
-    "normal_load",
-    "sinkage",
-    "deflection",
-    "critical_pressure",
-    "tractive_force",
-    "drawbar_pull",
-    "torque",
-    "resistance",
+#: The :class:`~terramech.wheel.WheelState` fields recorded for every wheel
+#: (all but the warm-start helper ``rigid_sinkage``).
+RECORDED_WHEEL_FIELDS = tuple(
+    f.name for f in dataclasses.fields(WheelState) if f.name != "rigid_sinkage"
 )
 
 _VEL = mujoco.mjtStage.mjSTAGE_VEL
