@@ -402,25 +402,31 @@ def simulate_copies(
         active = np.flatnonzero(running)
         if active.size == 0:
             break
+        # Basic slicing where every copy runs: no gathers on the hot path.
+        every_copy = active.size == running.size
+        sel = slice(None) if every_copy else active
         warm = coupling.state
         xfrc[:, names.wheel_bodies, 2] = coupling.wheel_force
         qfrc[:, names.slide_dofs] = coupling.slide_force
         if k % every == 0:
             s = k // every
-            q = qpos[active]
-            rec.travel[active, s] = travel[active, k]
-            rec.heave[active, s] = q[:, names.chassis_qpos[0]]
-            rec.pitch[active, s] = q[:, names.chassis_qpos[1]]
-            rec.roll[active, s] = q[:, names.chassis_qpos[2]]
-            rec.bounce[active, s] = z[active]
-            rec.compression[active, s] = q[:, names.slide_qpos]
-            rec.terrain_height[active, s] = h[active]
+            q = qpos[sel]
+            rec.travel[sel, s] = travel[sel, k]
+            rec.heave[sel, s] = q[:, names.chassis_qpos[0]]
+            rec.pitch[sel, s] = q[:, names.chassis_qpos[1]]
+            rec.roll[sel, s] = q[:, names.chassis_qpos[2]]
+            rec.bounce[sel, s] = z[sel]
+            rec.compression[sel, s] = q[:, names.slide_qpos]
+            rec.terrain_height[sel, s] = h[sel]
             state = coupling.state
             for name, array in rec.wheel.items():
-                array[active, s] = getattr(state, name)[active]
-            n_valid[active] = s + 1
+                array[sel, s] = getattr(state, name)[sel]
+            n_valid[sel] = s + 1
         if k < run.n_steps:
-            batch.step(ids=active, stage=_VEL)
+            if every_copy:
+                batch.step(stage=_VEL)
+            else:
+                batch.step(ids=active, stage=_VEL)
         if progress is not None and (k % report == 0 or k == run.n_steps):
             progress(k / run.n_steps)
     active = np.flatnonzero(running)
