@@ -49,7 +49,7 @@ _LAZY = {
     "terramech.car": (
         "CarResult", "Coupling", "Ground", "RigidGround", "Run", "SimulationError",
         "SoilGround", "coupled_control", "coupling_forces", "load_model", "place_car",
-        "rest_pose", "rest_state", "run_heightfield", "simulate",
+        "rest_pose", "rest_state", "run_heightfield", "run_inputs", "simulate",
         "wheel_terrain_heights",
     ),
     "terramech.ode": ("ODE_METHODS", "mass_stiffness", "simulate_ode"),

@@ -81,6 +81,7 @@ __all__ = [
     "rest_pose",
     "rest_state",
     "run_heightfield",
+    "run_inputs",
     "simulate",
     "wheel_terrain_heights",
 ]
@@ -742,6 +743,28 @@ def _finish(recorder: _Recorder, run: Run, message: str | None, raise_on_failure
 # The simulation.
 
 
+def run_inputs(
+    terrain: Terrain | Heightfield,
+    vehicle: Vehicle | None,
+    ground: Ground | None,
+    run: Run | None,
+) -> tuple[Vehicle, Ground, Run, Heightfield]:
+    """The defaults of a run filled in, and the heightfield it drives on.
+
+    Shared by :func:`simulate` and :func:`terramech.ode.simulate_ode`: a
+    terrain is sampled with :func:`run_heightfield` for the ground's tire.
+    """
+    vehicle = Vehicle() if vehicle is None else vehicle
+    ground = SoilGround() if ground is None else ground
+    run = Run() if run is None else run
+    hf = (
+        terrain
+        if isinstance(terrain, Heightfield)
+        else run_heightfield(terrain, vehicle, run, radius=float(ground.tire.radius))
+    )
+    return vehicle, ground, run, hf
+
+
 def wheel_terrain_heights(hf: Heightfield, vehicle: Vehicle, run: Run) -> np.ndarray:
     """h_i under each wheel at every recorded time [m], (n_steps + 1, 4).
 
@@ -796,15 +819,8 @@ def simulate(
         SimulationError: see ``raise_on_failure``.
         ValueError: if the run leaves the heightfield.
     """
-    vehicle = Vehicle() if vehicle is None else vehicle
-    ground = SoilGround() if ground is None else ground
-    run = Run() if run is None else run
+    vehicle, ground, run, hf = run_inputs(terrain, vehicle, ground, run)
     radius = float(ground.tire.radius)
-    hf = (
-        terrain
-        if isinstance(terrain, Heightfield)
-        else run_heightfield(terrain, vehicle, run, radius=radius)
-    )
     heights = wheel_terrain_heights(hf, vehicle, run)
     if model is None:
         model = load_model(vehicle, hf)

@@ -37,10 +37,9 @@ from terramech.car import (
     Ground,
     Run,
     SimulationError,
-    SoilGround,
     coupling_forces,
     rest_state,
-    run_heightfield,
+    run_inputs,
     wheel_terrain_heights,
 )
 from terramech.terrain import Heightfield, Terrain
@@ -207,15 +206,7 @@ def simulate_ode(
             f"method must be one of {', '.join(ODE_METHODS)}; got {method!r}. "
             "RK45 is the default."
         )
-    vehicle = Vehicle() if vehicle is None else vehicle
-    ground = SoilGround() if ground is None else ground
-    run = Run() if run is None else run
-    radius = float(ground.tire.radius)
-    hf = (
-        terrain
-        if isinstance(terrain, Heightfield)
-        else run_heightfield(terrain, vehicle, run, radius=radius)
-    )
+    vehicle, ground, run, hf = run_inputs(terrain, vehicle, ground, run)
     times = run.times()
     wheel_terrain_heights(hf, vehicle, run)  # checks the run stays on the grid
     car = _Car(vehicle, ground, hf, run)
