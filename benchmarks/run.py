@@ -8,19 +8,25 @@ hold, absolute times drift. The figures, under stable keys in the JSON:
 
 1. ``coupled_over_bare_step``: 64 copies of the car stepped by
    ``mujoco.batch`` with springs only (no soil, no Python per step) against
-   the same 64 copies with the soil coupling (``terramech.batch``); goal <= 2.
+   the same 64 copies with the soil coupling (``terramech.batch``), per
+   step (the marginal cost: a run of twice the length less the run); goal
+   <= 2. The one-time setup of a run is ``coupled_setup_ms_per_copy``, and
+   ``coupled_run_over_bare_step`` counts it in for a 1 s run.
 2. ``batched_speedup_vs_loop``: 64 nodes in lock step against the same 64
-   run one copy at a time with ``terramech.car.simulate``; goal >= 10.
-3. ``mujoco_speedup_vs_ode``: the MuJoCo car against the scipy ODE of the
-   same scenario at equal accuracy (both measured against a reference run
-   of the ODE at rtol 1e-10; the ODE's tolerance is the loosest that is at
-   least as accurate as MuJoCo at 1 ms); goal >= 5. Also
-   ``mujoco_batched_speedup_vs_ode``: the same with MuJoCo's time per run
-   when 64 runs step in lock step, as a study runs them.
+   run one copy at a time with ``terramech.car.simulate`` (whole runs);
+   goal >= 10.
+3. ``mujoco_speedup_vs_ode``: one MuJoCo run against the scipy ODE of the
+   same scenario at equal accuracy: each method's error against its own
+   converged run, the ODE at the loosest tolerance that is at least as
+   accurate as MuJoCo; for MuJoCo's Euler at 1 ms and RK4 at 5 ms
+   (``mujoco_vs_ode_by_integrator``; the key holds the better); goal >= 5.
+   Also ``mujoco_batched_speedup_vs_ode``: MuJoCo's time per run when 64
+   runs step in lock step, as a study runs them (Euler, 1 ms).
 4. ``wheel_evals_per_s_vectorised``, ``wheel_evals_per_s_scalar`` and
    ``vectorised_speedup``: wheel solves per second, 10^4 wheels in one call
    against a loop of single wheels; and ``table_evals_per_s``, the same
-   through the tabulated response.
+   through the tabulated response (``table_evals_per_s_numpy`` without
+   the compiled lookup).
 5. ``collocation_vs_montecarlo``: Set C heavy cargo at 20 m/s with uncertain
    moisture, collocation (orders 2 to 6) against 500-run Monte Carlo
    (``benchmarks/bench_collocation.py``); ``study_wall_s_by_nodes``: a study's
@@ -34,6 +40,7 @@ The machine's description is under ``machine``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -46,7 +53,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from terramech import Soil, Tire, solve_gap
+from terramech import Soil, Tire, _table_lookup, solve_gap
 from terramech.batch import Copy, simulate_copies
 from terramech.car import Run, SoilGround, load_model, run_heightfield, simulate
 from terramech.compare import dof_errors
@@ -76,6 +83,7 @@ def machine() -> dict[str, object]:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "mujoco": mujoco.__version__,
+        "table_lookup": _table_lookup.IMPLEMENTATION,
     }
 
 
@@ -85,79 +93,155 @@ def _copies(n: int, run: Run, vehicle: Vehicle = HEAVY) -> list[Copy]:
 
 
 def bench_batch(n: int, duration: float, repeats: int) -> dict[str, float]:
-    """Figures 1 and 2: bare batch step, coupled batch step, and the loop."""
-    run = Run(speed=20.0, duration=duration)
-    copies = _copies(n, run)
-    model = load_model(HEAVY, copies[0].heightfield)
-    model.opt.timestep = run.timestep
+    """Figures 1 and 2: bare batch step, coupled batch step, and the loop.
+
+    The coupled step is the marginal cost of a step: the time of a run of
+    ``2 duration`` less that of ``duration``, over the extra steps, so that
+    the one-time setup of a run (models, rest states, the wheel table) does
+    not count as stepping; the setup per copy is reported on its own, and
+    ``coupled_run_over_bare_step`` counts it in for a run of ``duration``.
+    """
+    short, long = (
+        Run(speed=20.0, duration=duration),
+        Run(speed=20.0, duration=2 * duration),
+    )
+    copies_short, copies_long = _copies(n, short), _copies(n, long)
+    model = load_model(HEAVY, copies_short[0].heightfield)
+    model.opt.timestep = short.timestep
     batch = mujoco.batch.Batch(model, n, nthread=1, persistent=True)
     batch.forward()
 
     def bare():
-        for _ in range(run.n_steps):
+        for _ in range(short.n_steps):
             batch.step()
 
-    t_bare = _median(bare, repeats) / (run.n_steps * n)
-    simulate_copies(copies[:1])  # build the wheel table once, outside the timing
-    t_coupled = _median(lambda: simulate_copies(copies), repeats) / (run.n_steps * n)
-    loop_copies = copies[: max(4, n // 8)]
+    t_bare = _median(bare, repeats) / (short.n_steps * n)
+    simulate_copies(copies_short[:1])  # build the wheel table once, outside the timing
+    t_short = _median(lambda: simulate_copies(copies_short), repeats)
+    t_long = _median(lambda: simulate_copies(copies_long), repeats)
+    extra = long.n_steps - short.n_steps
+    t_coupled = (t_long - t_short) / (extra * n)
+    setup = max(0.0, t_short - t_coupled * short.n_steps * n) / n
+    t_run = t_short / (short.n_steps * n)
+    loop_copies = copies_short[: max(4, n // 8)]
     ground = SoilGround()
 
     def loop():
         for c in loop_copies:
             simulate(c.heightfield, vehicle=c.vehicle, ground=ground, run=c.run)
 
-    t_loop = _median(loop, 1) / (run.n_steps * len(loop_copies))
+    t_loop = _median(loop, 1) / (short.n_steps * len(loop_copies))
     return {
         "copies": n,
         "bare_step_us_per_copy": t_bare * 1e6,
         "coupled_step_us_per_copy": t_coupled * 1e6,
         "coupled_over_bare_step": t_coupled / t_bare,
+        "coupled_setup_ms_per_copy": setup * 1e3,
+        "coupled_run_us_per_copy_step": t_run * 1e6,
+        "coupled_run_over_bare_step": t_run / t_bare,
+        "coupled_run_duration_s": duration,
         "loop_step_us_per_copy": t_loop * 1e6,
-        "batched_speedup_vs_loop": t_loop / t_coupled,
+        "batched_speedup_vs_loop": t_loop / t_run,
     }
 
 
-def bench_ode(duration: float) -> dict[str, float]:
-    """Figure 3: MuJoCo against the ODE at equal accuracy."""
-    run = Run(speed=20.0, duration=duration)
-    hf = run_heightfield(Sinusoidal(), HEAVY, run)
+#: The ODE tolerances tried, loosest first (quarter decades).
+_ODE_RTOLS = tuple(10.0 ** (-k / 4) for k in range(8, 33))
+
+
+def _max_error(run, reference) -> float:
+    """Largest error over the seven DOF, as a share of the reference's peak-to-peak."""
+    return max(e["relative_error"] for e in dof_errors(run, reference).values())
+
+
+def _every(result, k: int):
+    """Every k-th sample of a run (to compare with a run of a k times larger step)."""
+    return type(result)(
+        **{
+            name: getattr(result, name)[::k]
+            for name in ("time", "travel", "heave", "pitch", "roll", "bounce",
+                         "compression", "terrain_height", "wheel")
+        }
+    )  # fmt: skip
+
+
+def bench_ode(duration: float, repeats: int = 3) -> dict[str, object]:
+    """Figure 3: MuJoCo against the ODE at equal accuracy.
+
+    Accuracy is each method's own discretisation error: the largest error
+    over the seven DOF, as a share of their peak-to-peak, against its own
+    converged run (MuJoCo: RK4 at 0.25 ms; the ODE: RK45 at rtol 1e-10).
+    Measured against each other the two differ by the model difference
+    (MuJoCo's exact rotations against the ODE's small angles, reported as
+    ``mujoco_vs_ode_model_difference``), which no step size removes. For
+    each MuJoCo integrator the ODE gets the loosest tolerance (quarter
+    decades) that is at least as accurate.
+    """
+    base = Run(speed=20.0, duration=duration)
+    hf = run_heightfield(Sinusoidal(), HEAVY, base)
     ground = SoilGround()
-    reference = simulate_ode(
-        hf, vehicle=HEAVY, ground=ground, run=run, rtol=1e-10, atol=1e-12
-    )
-    start = time.perf_counter()
-    mj = simulate(hf, vehicle=HEAVY, ground=ground, run=run)
-    t_mj = time.perf_counter() - start
-    err_mj = max(e["relative_error"] for e in dof_errors(mj, reference).values())
-    chosen = None
-    for rtol in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8):
-        start = time.perf_counter()
-        ode = simulate_ode(
-            hf, vehicle=HEAVY, ground=ground, run=run, rtol=rtol, atol=rtol * 1e-3
+
+    def mj(timestep: float, integrator: str):
+        run = dataclasses.replace(base, timestep=timestep, integrator=integrator)
+        result = simulate(hf, vehicle=HEAVY, ground=ground, run=run)
+        wall = _median(
+            lambda: simulate(hf, vehicle=HEAVY, ground=ground, run=run), repeats
         )
-        t_ode = time.perf_counter() - start
-        err = max(e["relative_error"] for e in dof_errors(ode, reference).values())
-        if err <= err_mj:
-            chosen = (rtol, t_ode, err)
-            break
-    if chosen is None:
-        chosen = (rtol, t_ode, err)
-    # What a study does: many runs in lock step. The time per run of 64
-    # copies of the same scenario, against the ODE's one run.
-    copies = [Copy(hf, HEAVY, ground, run) for _ in range(64)]
-    start = time.perf_counter()
-    simulate_copies(copies)
-    t_batched = (time.perf_counter() - start) / len(copies)
+        return result, wall
+
+    def ode(rtol: float):
+        def go():
+            return simulate_ode(
+                hf, vehicle=HEAVY, ground=ground, run=base, rtol=rtol, atol=rtol * 1e-3
+            )
+
+        return go(), _median(go, repeats)
+
+    mj_reference, _ = mj(2.5e-4, "rk4")
+    ode_reference = simulate_ode(
+        hf, vehicle=HEAVY, ground=ground, run=base, rtol=1e-10, atol=1e-13
+    )
+    ode_runs: dict[float, tuple[float, float]] = {}  # rtol: (error, wall)
+
+    def ode_at(error: float) -> tuple[float, float, float]:
+        for rtol in _ODE_RTOLS:
+            if rtol not in ode_runs:
+                result, wall = ode(rtol)
+                ode_runs[rtol] = (_max_error(result, ode_reference), wall)
+            if ode_runs[rtol][0] <= error:
+                return rtol, *ode_runs[rtol]
+        return rtol, *ode_runs[rtol]
+
+    by_integrator = {}
+    for integrator, timestep in (("euler", 1e-3), ("rk4", 5e-3)):
+        result, wall = mj(timestep, integrator)
+        k = round(timestep / 2.5e-4)
+        error = _max_error(result, _every(mj_reference, k))
+        rtol, ode_error, ode_wall = ode_at(error)
+        by_integrator[f"{integrator} {timestep * 1e3:g} ms"] = {
+            "mujoco_run_s": wall,
+            "mujoco_error": error,
+            "ode_rtol_at_equal_accuracy": rtol,
+            "ode_error": ode_error,
+            "ode_run_s": ode_wall,
+            "mujoco_speedup_vs_ode": ode_wall / wall,
+        }
+    euler = by_integrator["euler 1 ms"]
+    # What a study does: many runs in lock step (Euler). The time per run of
+    # 64 copies of the same scenario, against the ODE at the Euler accuracy.
+    copies = [Copy(hf, HEAVY, ground, base) for _ in range(64)]
+    t_batched = _median(lambda: simulate_copies(copies), 1) / len(copies)
+    best = max(by_integrator, key=lambda k: by_integrator[k]["mujoco_speedup_vs_ode"])
     return {
+        "ode_duration_s": duration,
+        "mujoco_vs_ode_model_difference": _max_error(
+            _every(mj_reference, 4), ode_reference
+        ),
+        "mujoco_vs_ode_by_integrator": by_integrator,
+        "mujoco_speedup_vs_ode": by_integrator[best]["mujoco_speedup_vs_ode"],
+        "mujoco_speedup_vs_ode_integrator": best,
         "mujoco_batched_run_s": t_batched,
-        "mujoco_batched_speedup_vs_ode": chosen[1] / t_batched,
-        "mujoco_run_s": t_mj,
-        "mujoco_error_vs_reference": err_mj,
-        "ode_rtol_at_equal_accuracy": chosen[0],
-        "ode_run_s": chosen[1],
-        "ode_error_vs_reference": chosen[2],
-        "mujoco_speedup_vs_ode": chosen[1] / t_mj,
+        "mujoco_batched_speedup_vs_ode": euler["ode_run_s"] / t_batched,
     }
 
 
@@ -175,7 +259,11 @@ def bench_wheels(n_vec: int, n_loop: int, repeats: int) -> dict[str, float]:
     t_loop = _median(loop, repeats) / n_loop
     table = WheelTable.build(tire, soil, k1)
     t_table = _median(lambda: table.solve(gaps), repeats) / n_vec
+    base = table._base(gaps.shape)
+    args = (gaps, base, table.log_gap0, table.step, table._columns, table._cells)
+    t_numpy = _median(lambda: _table_lookup.lookup_numpy(*args), repeats) / n_vec
     return {
+        "table_evals_per_s_numpy": 1 / t_numpy,
         "wheel_evals_per_s_vectorised": 1 / t_vec,
         "wheel_evals_per_s_scalar": 1 / t_loop,
         "vectorised_speedup": t_loop / t_vec,
@@ -264,10 +352,6 @@ def _show(figures: dict, key: str, note: str = "") -> None:
     print(f"   {key:<30} {figures[key]:12.4g}  {note}".rstrip())
 
 
-def _show(figures: dict, key: str, note: str = "") -> None:
-    print(f"   {key:<30} {figures[key]:12.4g}  {note}".rstrip())
-
-
 def main(argv: list[str] | None = None) -> dict[str, object]:
     """Measure, print and return every figure."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -281,16 +365,24 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     figures.update(bench_batch(64, 0.2 if quick else 1.0, 1 if quick else 3))
     for key in ("bare_step_us_per_copy", "coupled_step_us_per_copy"):
         _show(figures, key)
-    _show(figures, "loop_step_us_per_copy")
     _show(figures, "coupled_over_bare_step", "(goal <= 2)")
+    _show(figures, "coupled_setup_ms_per_copy", "(once per run)")
+    _show(figures, "coupled_run_us_per_copy_step", "(setup included)")
+    _show(figures, "coupled_run_over_bare_step")
+    _show(figures, "loop_step_us_per_copy")
     _show(figures, "batched_speedup_vs_loop", "(goal >= 10)")
 
     print("3. MuJoCo against the ODE at equal accuracy (Set C heavy, 20 m/s)")
-    figures.update(bench_ode(0.5 if quick else 2.0))
-    for key in ("mujoco_run_s", "mujoco_error_vs_reference"):
-        _show(figures, key)
-    for key in ("ode_rtol_at_equal_accuracy", "ode_run_s", "ode_error_vs_reference"):
-        _show(figures, key)
+    figures.update(bench_ode(0.5 if quick else 2.0, 1 if quick else 3))
+    _show(figures, "mujoco_vs_ode_model_difference", "(not a step-size error)")
+    for name, row in figures["mujoco_vs_ode_by_integrator"].items():
+        print(
+            f"   MuJoCo {name:<10} {row['mujoco_run_s']:7.3f} s, error "
+            f"{row['mujoco_error']:.2e}; ODE rtol "
+            f"{row['ode_rtol_at_equal_accuracy']:.1e} {row['ode_run_s']:7.3f} s, "
+            f"error {row['ode_error']:.2e}: "
+            f"{row['mujoco_speedup_vs_ode']:.2f}x"
+        )
     _show(figures, "mujoco_speedup_vs_ode", "(goal >= 5)")
     _show(figures, "mujoco_batched_run_s", "(per run, 64 in lock step)")
     _show(figures, "mujoco_batched_speedup_vs_ode")
@@ -299,7 +391,8 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     figures.update(bench_wheels(2000 if quick else 10_000, 40 if quick else 200, 3))
     for key in ("wheel_evals_per_s_vectorised", "wheel_evals_per_s_scalar"):
         _show(figures, key)
-    _show(figures, "table_evals_per_s")
+    _show(figures, "table_evals_per_s", f"({_table_lookup.IMPLEMENTATION})")
+    _show(figures, "table_evals_per_s_numpy")
     _show(figures, "vectorised_speedup")
 
     print(

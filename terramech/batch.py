@@ -64,6 +64,7 @@ from terramech.car import (
     _Names,
     _set_rest,
     _warnings,
+    _Wheels,
     coupling_forces,
     load_model,
     wheel_terrain_heights,
@@ -72,7 +73,7 @@ from terramech.soil import Soil
 from terramech.terrain import Heightfield, write_heightfield
 from terramech.tire import Tire
 from terramech.vehicle import Vehicle, apply_vehicle
-from terramech.wheel import Mode, WheelState, solve_load
+from terramech.wheel import VALUE_FIELDS, Mode, WheelState, pack_state, solve_load
 
 __all__ = ["RECORDED_WHEEL_FIELDS", "CopiesResult", "Copy", "simulate_copies"]
 
@@ -276,22 +277,87 @@ def _check_runs(copies: Sequence[Copy]) -> Run:
 
 
 class _Recorder:
-    """(n, T, ...) arrays, NaN (or -1 for integers) until written."""
+    """The recorded samples, (n, T, ...): NaN (-1 for integers, False) until written.
 
-    def __init__(self, n: int, n_samples: int):
-        def nan(*shape):
-            return np.full((n, n_samples, *shape), np.nan)
+    A recorded step is kept as the arrays the step made (no copies but the
+    positions) and written in blocks of :attr:`BLOCK` samples: one
+    assignment per field and block instead of one per field and step.
+    """
 
-        self.travel, self.heave, self.pitch, self.roll = nan(), nan(), nan(), nan()
-        self.bounce, self.compression, self.terrain_height = nan(4), nan(4), nan(4)
-        self.wheel = {}
+    BLOCK = 64
+
+    def __init__(self, n: int, n_samples: int, names):
+        self.names = names
+        self.arrays: dict[str, np.ndarray] = {}
+        for name in _POSITIONS:
+            shape = (n, n_samples) if name in _SCALARS else (n, n_samples, 4)
+            self.arrays[name] = np.full(shape, np.nan)
         for name in RECORDED_WHEEL_FIELDS:
-            if name in ("mode", "status"):
-                self.wheel[name] = np.full((n, n_samples, 4), -1, dtype=np.int8)
-            elif name == "converged":
-                self.wheel[name] = np.zeros((n, n_samples, 4), dtype=bool)
-            else:
-                self.wheel[name] = nan(4)
+            dtype = {"mode": np.int8, "status": np.int8, "converged": bool}
+            self.arrays[name] = np.full(
+                (n, n_samples, 4),
+                _BLANK.get(name, np.nan),
+                dtype=dtype.get(name, float),
+            )
+        self.pending: list[tuple] = []
+        self.written = 0  # samples written
+
+    @property
+    def n_recorded(self) -> int:
+        """Samples recorded so far (written or pending)."""
+        return self.written + len(self.pending)
+
+    def add(self, qpos, z, values, codes, converged) -> None:
+        """Keep the next sample: every copy's positions and packed wheel states."""
+        self.pending.append((qpos.copy(), z, values, codes, converged))
+        if len(self.pending) == self.BLOCK:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self.pending:
+            return
+        s0, s1 = self.written, self.n_recorded
+        names, out = self.names, self.arrays
+
+        def block(j):  # (b, ...) from the pending samples' j-th arrays
+            return np.array([p[j] for p in self.pending])
+
+        q = block(0).swapaxes(0, 1)  # (n, b, nq)
+        for k, name in enumerate(("heave", "pitch", "roll")):
+            out[name][:, s0:s1] = q[:, :, names.chassis_qpos[k]]
+        out["compression"][:, s0:s1] = q[:, :, names.slide_qpos]
+        out["bounce"][:, s0:s1] = block(1).swapaxes(0, 1)
+        values, codes = block(2), block(3)  # (b, 10, n, 4), (b, 2, n, 4)
+        for i, name in enumerate(VALUE_FIELDS):
+            if name in out:  # all but the warm-start helper
+                out[name][:, s0:s1] = values[:, i].swapaxes(0, 1)
+        out["mode"][:, s0:s1] = codes[:, 0].swapaxes(0, 1)
+        out["status"][:, s0:s1] = codes[:, 1].swapaxes(0, 1)
+        out["converged"][:, s0:s1] = block(4).swapaxes(0, 1)
+        self.written, self.pending = s1, []
+
+    def finish(self, n_valid: np.ndarray, travel, heights) -> dict[str, np.ndarray]:
+        """Every array (n, T, ...), blank past each copy's stop.
+
+        Args:
+            n_valid: (n,) samples of each copy before it stopped.
+            travel: (n, T') x of the recorded samples.
+            heights: (n, T', 4) terrain heights of the recorded samples.
+        """
+        self.flush()
+        s1 = self.written
+        self.arrays["travel"][:, :s1] = travel
+        self.arrays["terrain_height"][:, :s1] = heights
+        for i in np.flatnonzero(n_valid < s1):
+            stop = int(n_valid[i])
+            for name, array in self.arrays.items():
+                array[i, stop:] = _BLANK.get(name, np.nan)
+        return self.arrays
+
+
+_SCALARS = ("travel", "heave", "pitch", "roll")
+_POSITIONS = (*_SCALARS, "bounce", "compression", "terrain_height")
+_BLANK = {"mode": -1, "status": -1, "converged": False}
 
 
 def simulate_copies(
@@ -343,10 +409,7 @@ def simulate_copies(
     grounds = [c.ground for c in copies]
     vehicle_all = _stacked_vehicle(vehicles)
     ground_all = _stacked_ground(grounds)
-    heights = np.stack(
-        [wheel_terrain_heights(c.heightfield, c.vehicle, c.run) for c in copies],
-        axis=1,
-    )  # (n_steps + 1, n, 4)
+    heights = np.stack(_terrain_heights(copies), axis=1)  # (n_steps + 1, n, 4)
     travel = np.stack([c.run.travel(c.run.times()) for c in copies])  # (n, T_all)
     models = _models(copies)
     names = _Names.of(models[0])
@@ -358,8 +421,11 @@ def simulate_copies(
     k1 = np.asarray(vehicle_all.tire_stiffness, dtype=float)[..., None]
     loads = np.broadcast_to(vehicle_all.static_tire_loads(), (n, 4))
     gap0, warm = _rest_gaps(ground_all, loads, k1)
+    scratch: dict[int, mujoco.MjData] = {}  # one MjData per distinct model
     for i, c in enumerate(copies):
-        data = mujoco.MjData(models[i])
+        data = scratch.get(id(models[i]))
+        if data is None:
+            data = scratch[id(models[i])] = mujoco.MjData(models[i])
         radius = float(c.ground.tire.radius)
         _set_rest(models[i], data, names, c.vehicle, heights[0, i] + radius - gap0[i])
         qpos[i] = data.qpos
@@ -367,61 +433,74 @@ def simulate_copies(
     batch.forward(stage=_VEL)
     xipos = batch.bind("xipos")
     radius = np.broadcast_to(np.asarray(ground_all.tire.radius, float), (n, 1))
+    mr = vehicle_all.damper != "linear"  # a linear damper leaves qfrc_applied at 0
+    tabulated = isinstance(ground_all, SoilGround) and ground_all.method == "table"
+    wheels = _Wheels(ground_all, vehicle_all, warm) if tabulated else None
 
     steps = np.arange(0, run.n_steps + 1, every)
-    rec = _Recorder(n, steps.size)
+    rec = _Recorder(n, steps.size, names)
     n_valid = np.zeros(n, dtype=int)
     messages = [""] * n
     running = np.ones(n, dtype=bool)
+    active, every_copy = np.arange(n), True
     report = max(1, run.n_steps // 100)
     for k in range(run.n_steps + 1):
-        time = float(k * run.timestep)
         h = heights[k]
         z = xipos[:, names.wheel_bodies, 2]
         rate = qvel[:, names.slide_dofs]
-        lost = running & ~np.all(np.isfinite(z) & np.isfinite(rate), axis=1)
-        for i in np.flatnonzero(lost):  # the soil solve refuses non-finite gaps
-            messages[i] = (
-                f"copy {i} at t = {time:.6g} s: the state is not finite. Check the "
-                "time step and the vehicle parameters."
-            )
-        running &= ~lost
-        if not running.any():
-            break
-        if not running.all():
+        stopped = False
+        if not np.isfinite(z.sum() + rate.sum()):
+            # the soil solve refuses non-finite gaps
+            lost = running & ~np.all(np.isfinite(z) & np.isfinite(rate), axis=1)
+            for i in np.flatnonzero(lost):
+                messages[i] = (
+                    f"copy {i} at t = {k * run.timestep:.6g} s: the state is not "
+                    "finite. Check the time step and the vehicle parameters."
+                )
+            running &= ~lost
+            stopped = bool(lost.any())
+        if stopped or not every_copy:
+            if not running.any():
+                break
             # Stopped copies stay in the call (the stacked soil keeps its
             # shape and its table) with their wheels 1 m above the ground:
             # airborne, no root finds, no effect on the others.
             z = np.where(running[:, None], z, h + radius + 1.0)
             rate = np.where(running[:, None], rate, 0.0)
-        coupling = _solve(ground_all, vehicle_all, h, z, rate, warm, copies)
-        bad = running & _bad_copies(coupling, z)
-        for i in np.flatnonzero(bad):
-            messages[i] = _failure(_take(coupling, slice(i, i + 1)), z[i : i + 1], time)
-        running &= ~bad
-        active = np.flatnonzero(running)
-        if active.size == 0:
-            break
-        # Basic slicing where every copy runs: no gathers on the hot path.
-        every_copy = active.size == running.size
+        if wheels is not None:  # the tabulated soil: packed, no states built
+            values, codes, converged, slide, sound = wheels.solve(h, z, rate)
+            coupling = None if sound else wheels.coupling(h, z, rate)
+        else:
+            coupling = _solve(ground_all, vehicle_all, h, z, rate, warm, copies)
+            warm = coupling.state
+            values, codes, converged = pack_state(warm)
+            slide = coupling.slide_force
+            # One cheap test for the common case; the per-copy one if it fails.
+            sound = bool(converged.all()) and bool(
+                np.isfinite(coupling.wheel_force.sum() + slide.sum())
+            )
+        if not sound:
+            bad = running & _bad_copies(coupling, z)
+            time = float(k * run.timestep)
+            for i in np.flatnonzero(bad):
+                messages[i] = _failure(
+                    _take(coupling, slice(i, i + 1)), z[i : i + 1], time
+                )
+            running &= ~bad
+            stopped |= bool(bad.any())
+        if stopped:
+            active = np.flatnonzero(running)
+            if active.size == 0:
+                break
+            # Basic slicing while every copy runs: no gathers on the hot path.
+            every_copy = False
         sel = slice(None) if every_copy else active
-        warm = coupling.state
-        xfrc[:, names.wheel_bodies, 2] = coupling.wheel_force
-        qfrc[:, names.slide_dofs] = coupling.slide_force
+        xfrc[:, names.wheel_bodies, 2] = values[0]  # the tire loads
+        if mr:
+            qfrc[:, names.slide_dofs] = slide
         if k % every == 0:
-            s = k // every
-            q = qpos[sel]
-            rec.travel[sel, s] = travel[sel, k]
-            rec.heave[sel, s] = q[:, names.chassis_qpos[0]]
-            rec.pitch[sel, s] = q[:, names.chassis_qpos[1]]
-            rec.roll[sel, s] = q[:, names.chassis_qpos[2]]
-            rec.bounce[sel, s] = z[sel]
-            rec.compression[sel, s] = q[:, names.slide_qpos]
-            rec.terrain_height[sel, s] = h[sel]
-            state = coupling.state
-            for name, array in rec.wheel.items():
-                array[sel, s] = getattr(state, name)[sel]
-            n_valid[sel] = s + 1
+            rec.add(qpos, z, values, codes, converged)
+            n_valid[sel] = k // every + 1
         if k < run.n_steps:
             if every_copy:
                 batch.step(stage=_VEL)
@@ -429,27 +508,41 @@ def simulate_copies(
                 batch.step(ids=active, stage=_VEL)
         if progress is not None and (k % report == 0 or k == run.n_steps):
             progress(k / run.n_steps)
+    written = rec.n_recorded
+    arrays = rec.finish(
+        n_valid, travel[:, steps[:written]], np.moveaxis(heights[steps[:written]], 0, 1)
+    )
     active = np.flatnonzero(running)
     for i in active:  # MuJoCo's warnings, as simulate reports them
-        message = _warnings(batch.get_data(int(i)))
+        message = _warnings(batch.get_data(int(i), data=scratch[id(models[i])]))
         if message:
             messages[i] = message
     complete = np.array([not m for m in messages])
     return CopiesResult(
         time=steps * run.timestep,
-        travel=rec.travel,
-        heave=rec.heave,
-        pitch=rec.pitch,
-        roll=rec.roll,
-        bounce=rec.bounce,
-        compression=rec.compression,
-        terrain_height=rec.terrain_height,
-        wheel=rec.wheel,
+        **{name: arrays[name] for name in _POSITIONS},
+        wheel={name: arrays[name] for name in RECORDED_WHEEL_FIELDS},
         complete=complete,
         messages=tuple(messages),
         n_valid=n_valid,
         every=every,
     )
+
+
+def _terrain_heights(copies: Sequence[Copy]) -> list[np.ndarray]:
+    """Every copy's (n_steps + 1, 4) terrain heights, once per distinct input."""
+    known: dict = {}
+    out = []
+    for c in copies:
+        try:
+            key = (id(c.heightfield), c.vehicle, c.run)
+            hash(key)
+        except TypeError:  # a vehicle holding arrays
+            key = object()
+        if key not in known:
+            known[key] = wheel_terrain_heights(c.heightfield, c.vehicle, c.run)
+        out.append(known[key])
+    return out
 
 
 def _solve(ground, vehicle, h, z, rate, warm, copies):

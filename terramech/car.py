@@ -57,16 +57,20 @@ from terramech.tire import Tire
 from terramech.vehicle import WHEELS, Vehicle, apply_vehicle
 from terramech.wheel import (
     DEFAULT_RTOL,
+    VALUE_FIELDS,
     Mode,
     Status,
     WheelState,
+    pack_state,
     solve_gap,
     solve_load,
+    unpack_state,
 )
 from terramech.wheel_table import WheelTable
 
 __all__ = [
     "GROUND_METHODS",
+    "INTEGRATORS",
     "CarResult",
     "Coupling",
     "Ground",
@@ -90,6 +94,9 @@ __all__ = [
 #: How :class:`SoilGround` solves the wheels: tabulated (fast) or directly.
 GROUND_METHODS = ("table", "direct")
 
+#: MuJoCo integrators a :class:`Run` can use.
+INTEGRATORS = ("euler", "rk4")
+
 # --------------------------------------------------------------------------
 # Inputs.
 
@@ -103,14 +110,29 @@ class Run:
         duration: simulated time [s], > 0. Default 5 (MODEL.md section 8).
         start_x: x0, the centre of mass's x at t = 0 [m]. Default 0.
         timestep: MuJoCo time step [s], in (0, 0.01]. Default 1 ms.
+        integrator: MuJoCo's integrator, ``"euler"`` (default: semi-implicit
+            Euler, the coupling once per step between ``mj_step1`` and
+            ``mj_step2``; first order, about 2.4e-3 of peak-to-peak off the
+            converged run at 1 ms on Set C) or ``"rk4"`` (MuJoCo's 4th-order
+            Runge-Kutta, the coupling at each of its four stages through
+            MuJoCo's control callback; about 5e-5 at 5 ms). ``"rk4"`` runs
+            one model at a time: :mod:`terramech.batch` (studies) needs
+            ``"euler"``.
     """
 
     speed: float = 10.0
     duration: float = 5.0
     start_x: float = 0.0
     timestep: float = 1.0e-3
+    integrator: str = "euler"
 
     def __post_init__(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(
+                f"run.integrator must be one of {', '.join(INTEGRATORS)}; got "
+                f"{self.integrator!r}. 'euler' (1 ms) is the default and what "
+                "studies use; 'rk4' is 4th order (one run at a time, 5 ms steps)."
+            )
         checks = {
             "speed": dict(low=0.0, unit="m/s"),
             "duration": dict(low=0.0, low_open=True, unit="s"),
@@ -455,12 +477,83 @@ def coupling_forces(
     k1 = np.asarray(vehicle.tire_stiffness, dtype=float)[..., None]
     state = ground.solve(gap, k1, warm_start)
     slide = -vehicle.mr_force(compression_rate)
+    if slide.shape != state.load.shape:
+        slide = np.broadcast_to(slide, state.load.shape)
     return Coupling(
         wheel_force=state.load,
-        slide_force=np.broadcast_to(slide, state.load.shape),
+        slide_force=slide,
         gap=gap,
         state=state,
     )
+
+
+class _Wheels:
+    """The wheel solve of the step loops, packed (:func:`~terramech.wheel.pack_state`).
+
+    The arithmetic of :func:`coupling_forces`, with what does not change in
+    a run looked up once: with a tabulated :class:`SoilGround` it calls the
+    table's :meth:`~terramech.wheel_table.WheelTable.lookup` and builds no
+    :class:`~terramech.wheel.WheelState` unless a direct solve needs a warm
+    start; any other ground goes through :func:`coupling_forces`. It keeps
+    the last answer as the next warm start.
+    """
+
+    def __init__(self, ground: Ground, vehicle: Vehicle, warm: WheelState | None):
+        self.ground, self.vehicle = ground, vehicle
+        self.radius = ground.tire.radius
+        self.k1 = np.asarray(vehicle.tire_stiffness, dtype=float)[..., None]
+        tabulated = isinstance(ground, SoilGround) and ground.method == "table"
+        self.table = ground.table(self.k1) if tabulated else None
+        self.mr = vehicle.damper != "linear"
+        self._warm, self._last = warm, None
+
+    def warm(self) -> WheelState | None:
+        """The last answer as a state (built when first asked)."""
+        if self._warm is None and self._last is not None:
+            self._warm = unpack_state(*self._last)
+        return self._warm
+
+    def solve(self, h, z, rate):
+        """Forces and wheel states for terrain heights h, wheel heights z [m].
+
+        Args:
+            h: (n, 4) terrain heights [m].
+            z: (n, 4) wheel-centre heights [m], finite.
+            rate: (n, 4) compression rates [m/s], finite.
+
+        Returns:
+            ``(values, codes, converged, slide, sound)``: the packed states
+            (``values[0]`` is the tire load, the force on the wheel), the MR
+            force on the slides [N] (None for a linear damper), and whether
+            every wheel converged with finite forces (else see
+            :func:`_failure`).
+        """
+        gap = h - (z - self.radius)
+        slide = -self.vehicle.mr_force(rate) if self.mr else None
+        if self.table is not None:
+            values, codes, flags, n_left, _ = self.table.lookup(gap)
+            if n_left:
+                self.table.complete(gap, values, codes, flags, self.warm())
+            converged = flags[1]
+            sound = not n_left or bool(converged.all())
+        else:
+            state = self.ground.solve(gap, self.k1, self.warm())
+            values, codes, converged = pack_state(state)
+            sound = bool(converged.all()) and bool(np.isfinite(values[0].sum()))
+        self._last, self._warm = (values, codes, converged), None
+        return values, codes, converged, slide, sound
+
+    def coupling(self, h, z, rate) -> Coupling:
+        """The last answer as :func:`coupling_forces` gives it (for messages)."""
+        values, codes, converged = self._last
+        state = unpack_state(values, codes, converged)
+        slide = -self.vehicle.mr_force(rate)
+        return Coupling(
+            wheel_force=state.load,
+            slide_force=np.broadcast_to(slide, state.load.shape),
+            gap=h - (z - self.radius),
+            state=state,
+        )
 
 
 def _failure(coupling: Coupling, wheel_height, time: float) -> str | None:
@@ -545,6 +638,8 @@ def _set_rest(model, data, names: _Names, vehicle: Vehicle, wheel_height):
         data.qpos[names.slide_qpos] = warp + tilt
         mujoco.mj_kinematics(model, data)
         error = wheel_height - data.xipos[names.wheel_bodies, 2]
+        if np.max(np.abs(error)) <= 1e-14:  # converged (to 10 fm)
+            break
         correction, *_ = np.linalg.lstsq(A, error, rcond=None)
         pose = pose + correction
         warp = warp + (error - A @ correction) / axis_z
@@ -680,51 +775,56 @@ class SimulationError(RuntimeError):
 
 
 class _Recorder:
-    """Preallocated (T, ...) arrays filled one sample at a time."""
+    """The samples of one run, kept as the step made them and stacked at the end.
+
+    A sample is the arrays of one step (the positions copied, the wheels
+    packed as the solve returned them): appending costs one list append
+    where writing 19 preallocated rows cost a microsecond each.
+    """
 
     def __init__(self, n: int):
         self.n = n
-        self.k = 0
-        self.heave, self.pitch, self.roll = np.zeros(n), np.zeros(n), np.zeros(n)
-        self.bounce, self.compression = np.zeros((n, 4)), np.zeros((n, 4))
-        self.terrain_height = np.zeros((n, 4))
-        self.wheel: dict[str, np.ndarray] | None = None
+        self.samples: list[tuple] = []
 
-    def add(self, chassis, bounce, compression, h, state: WheelState) -> None:
-        k = self.k
-        self.heave[k], self.pitch[k], self.roll[k] = chassis
-        self.bounce[k], self.compression[k], self.terrain_height[k] = (
-            bounce,
-            compression,
-            h,
-        )
-        values = state.as_dict()
-        if self.wheel is None:
-            self.wheel = {
-                name: np.zeros((self.n, 4), dtype=np.asarray(v).dtype)
-                for name, v in values.items()
-            }
-        for name, value in values.items():
-            self.wheel[name][k] = np.reshape(value, 4)
-        self.k += 1
+    @property
+    def k(self) -> int:
+        """Samples recorded."""
+        return len(self.samples)
+
+    def add(self, chassis, bounce, compression, h, values, codes, converged) -> None:
+        """One sample: (3,) heave, pitch, roll; (4,) Z, u and h; packed wheels."""
+        self.samples.append((chassis, bounce, compression, h, values, codes, converged))
 
     def result(self, time, travel) -> CarResult:
-        if self.wheel is None:  # stopped before the first sample
-            dtypes = {"mode": np.int8, "status": np.int8, "converged": bool}
-            self.wheel = {
-                f.name: np.zeros((self.n, 4), dtype=dtypes.get(f.name, float))
-                for f in fields(WheelState)
-            }
+        n, k = self.n, self.k
+        shapes = {"chassis": 3, "bounce": 4, "compression": 4, "terrain_height": 4}
+        arrays = {name: np.zeros((n, width)) for name, width in shapes.items()}
+        values = np.zeros((n, len(VALUE_FIELDS), 4))
+        codes = np.zeros((n, 2, 4), dtype=np.int8)
+        converged = np.zeros((n, 4), dtype=bool)
+        if k:
+            for j, name in enumerate(arrays):
+                arrays[name][:k] = np.array([s[j] for s in self.samples]).reshape(k, -1)
+            values[:k] = np.array([s[4] for s in self.samples]).reshape(k, -1, 4)
+            codes[:k] = np.array([s[5] for s in self.samples]).reshape(k, 2, 4)
+            converged[:k] = np.array([s[6] for s in self.samples]).reshape(k, 4)
+        chassis = arrays.pop("chassis")
+        wheel = {
+            f: np.ascontiguousarray(values[:, i]) for i, f in enumerate(VALUE_FIELDS)
+        }
         return CarResult(
             time=time,
             travel=travel,
-            heave=self.heave,
-            pitch=self.pitch,
-            roll=self.roll,
-            bounce=self.bounce,
-            compression=self.compression,
-            terrain_height=self.terrain_height,
-            wheel=WheelState(**self.wheel),
+            heave=chassis[:, 0],
+            pitch=chassis[:, 1],
+            roll=chassis[:, 2],
+            **arrays,
+            wheel=WheelState(
+                mode=codes[:, 0].copy(),
+                status=codes[:, 1].copy(),
+                converged=converged,
+                **wheel,
+            ),
         )
 
 
@@ -771,7 +871,12 @@ def wheel_terrain_heights(hf: Heightfield, vehicle: Vehicle, run: Run) -> np.nda
     Raises:
         ValueError: if a wheel leaves the heightfield during the run.
     """
-    x = run.travel(run.times())[:, None] + vehicle.corner_x()
+    return _terrain_at(hf, vehicle, run, run.times())
+
+
+def _terrain_at(hf: Heightfield, vehicle: Vehicle, run: Run, times) -> np.ndarray:
+    """h_i under each wheel at times [s], (T, 4)."""
+    x = run.travel(times)[:, None] + vehicle.corner_x()
     y = np.broadcast_to(vehicle.corner_y(), x.shape)
     try:
         return hf.height(x, y)
@@ -839,35 +944,112 @@ def simulate(
         warm = None
 
     recorder = _Recorder(run.n_steps + 1)
-    xfrc = data.xfrc_applied
-    message = None
-    for k in range(run.n_steps + 1):
-        mujoco.mj_step1(model, data)
-        z = data.xipos[names.wheel_bodies, 2][None, :]
-        rate = data.qvel[names.slide_dofs][None, :]
-        coupling = coupling_forces(ground, vehicle, heights[k][None, :], z, rate, warm)
-        message = _failure(coupling, z, float(data.time))
-        if message is not None:
-            break
-        warm = coupling.state
-        xfrc[names.wheel_bodies, 2] = coupling.wheel_force[0]
-        data.qfrc_applied[names.slide_dofs] = coupling.slide_force[0]
-        recorder.add(
-            data.qpos[names.chassis_qpos],
-            z[0],
-            data.qpos[names.slide_qpos],
-            heights[k],
-            coupling.state,
-        )
-        if k < run.n_steps:
-            mujoco.mj_step2(model, data)
+    hook = _Hook(ground, vehicle, names, data, recorder, warm)
+    if run.integrator == "euler":
+        message = _run_euler(model, data, hook, heights, run.n_steps)
+    else:
+        message = _run_rk4(model, data, hook, hf, vehicle, run)
     if message is None:
         message = _warnings(data)
     return _finish(recorder, run, message, raise_on_failure)
 
 
+class _Hook:
+    """The coupling of one MuJoCo car: state in, forces out, samples kept."""
+
+    def __init__(self, ground, vehicle, names, data, recorder, warm):
+        self.names, self.recorder = names, recorder
+        self.wheels = _Wheels(ground, vehicle, warm)
+        self.xfrc, self.qfrc = data.xfrc_applied, data.qfrc_applied
+
+    def __call__(self, data, h: np.ndarray, record: bool) -> str | None:
+        """Apply the forces for terrain heights h (4,); a message if it fails."""
+        names = self.names
+        z = data.xipos[names.wheel_bodies, 2][None, :]
+        rate = data.qvel[names.slide_dofs][None, :]
+        if not np.isfinite(z.sum() + rate.sum()):  # the solve refuses such gaps
+            return (
+                f"at t = {data.time:.6g} s the state is not finite. Check the time "
+                "step and the vehicle parameters."
+            )
+        h = h[None, :]
+        values, codes, converged, slide, sound = self.wheels.solve(h, z, rate)
+        if not sound:
+            coupling = self.wheels.coupling(h, z, rate)
+            message = _failure(coupling, z, float(data.time))
+            if message is not None:
+                return message
+        self.xfrc[names.wheel_bodies, 2] = values[0, 0]
+        if slide is not None:
+            self.qfrc[names.slide_dofs] = slide[0]
+        if record:
+            self.recorder.add(
+                data.qpos[names.chassis_qpos], z[0], data.qpos[names.slide_qpos], h[0],
+                values, codes, converged,
+            )  # fmt: skip
+        return None
+
+
+def _run_euler(model, data, hook: _Hook, heights: np.ndarray, n_steps: int):
+    """Semi-implicit Euler: the coupling between ``mj_step1`` and ``mj_step2``."""
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    for k in range(n_steps + 1):
+        mujoco.mj_step1(model, data)
+        message = hook(data, heights[k], record=True)
+        if message is not None:
+            return message
+        if k < n_steps:
+            mujoco.mj_step2(model, data)
+    return None
+
+
+class _StopError(Exception):
+    """Raised in the control callback to end a run."""
+
+
+def _run_rk4(model, data, hook: _Hook, hf: Heightfield, vehicle: Vehicle, run: Run):
+    """MuJoCo's RK4 with the coupling as its control callback, at every stage.
+
+    Stage j of step k runs at ``t_k + c_j dt`` with ``c = 0, 1/2, 1/2, 1``;
+    the terrain heights are tabulated on the half steps before the run. The
+    first stage of a step sees the step's own state with fresh kinematics:
+    that is where the sample is recorded, and a last ``mj_forward`` records
+    the final one. The callback is MuJoCo's global ``mjcb_control``: it is
+    installed for the run only (the previous one is restored), and no other
+    thread may use MuJoCo callbacks meanwhile.
+    """
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    half = np.arange(2 * run.n_steps + 1) * (0.5 * run.timestep)
+    heights = _terrain_at(hf, vehicle, run, half)
+    stage_offset = (0, 1, 1, 2)
+    calls = 0
+    message = None
+
+    def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        nonlocal calls, message
+        k, j = divmod(calls, 4)
+        calls += 1
+        message = hook(d, heights[2 * k + stage_offset[j]], record=j == 0)
+        if message is not None:
+            raise _StopError
+
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(control)
+    try:
+        for _ in range(run.n_steps):
+            mujoco.mj_step(model, data)
+        mujoco.mj_forward(model, data)  # the last sample
+    except _StopError:
+        pass
+    finally:
+        mujoco.set_mjcb_control(previous)
+    return message
+
+
 def _warnings(data: mujoco.MjData) -> str | None:
     """A message listing MuJoCo's warnings in a run, or None."""
+    if not data.warning.number.any():
+        return None
     raised = [
         f"{mujoco.mjtWarning(i).name} x{w.number}"
         for i, w in enumerate(data.warning)

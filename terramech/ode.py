@@ -37,6 +37,7 @@ from terramech.car import (
     Ground,
     Run,
     SimulationError,
+    _Wheels,
     coupling_forces,
     rest_state,
     run_inputs,
@@ -44,7 +45,6 @@ from terramech.car import (
 )
 from terramech.terrain import Heightfield, Terrain
 from terramech.vehicle import GRAVITY, WHEELS, Vehicle
-from terramech.wheel import WheelState
 
 __all__ = ["ODE_METHODS", "mass_stiffness", "simulate_ode"]
 
@@ -69,7 +69,7 @@ class _Car:
         self.f0 = vehicle.static_suspension_loads()
         self.mass = float(vehicle.total_sprung_mass)
         self.m1 = float(vehicle.unsprung_mass)
-        self.warm: WheelState | None = None
+        self.wheels = _Wheels(ground, vehicle, None)
         self.message: str | None = None
 
     def terrain(self, t) -> np.ndarray:
@@ -96,28 +96,27 @@ class _Car:
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         _, du, F = self.suspension(y)
-        h = self.terrain(np.asarray(t))
-        hook = coupling_forces(
-            self.ground,
-            self.vehicle,
-            h[None, :],
-            y[3:7][None, :],
-            du[None, :],
-            self.warm,
-        )
-        state = hook.state
-        if not (np.all(np.isfinite(y)) and np.all(state.converged)):
-            bad = int(np.argmax(~state.converged | ~np.isfinite(y[3:7])))
+        h = self.terrain(np.asarray(t))[None, :]
+        z = y[3:7][None, :]
+        if not np.isfinite(y.sum()):
+            self.message = (
+                f"at t = {t:.6g} s the state is not finite. Check the terrain, the "
+                "speed and the soil."
+            )
+            raise _StopError
+        values, _, converged, _, sound = self.wheels.solve(h, z, du[None, :])
+        if not sound:
+            hook = self.wheels.coupling(h, z, du[None, :])
+            bad = int(np.argmax(~converged[0] | ~np.isfinite(values[0, 0])))
             self.message = (
                 f"wheel {WHEELS[bad]} at t = {t:.6g} s: the state is not finite or the "
                 f"root find did not converge (Z = {y[3 + bad]:.6g} m, gap = "
                 f"{float(hook.gap[0, bad]):.6g} m, W = "
-                f"{float(state.load[0, bad]):.6g} N). Check the terrain, the speed "
-                "and the soil."
+                f"{float(hook.state.load[0, bad]):.6g} N). Check the terrain, the "
+                "speed and the soil."
             )
             raise _StopError
-        self.warm = state
-        W = hook.wheel_force[0]
+        W = values[0, 0]  # the tire loads
         v = self.vehicle
         out = np.empty(14)
         out[:7] = y[7:]
@@ -212,7 +211,7 @@ def simulate_ode(
     car = _Car(vehicle, ground, hf, run)
     if initial_state is None:
         y0, warm = rest_state(vehicle, ground, car.terrain(np.asarray(0.0)))
-        car.warm = warm[None]
+        car.wheels = _Wheels(ground, vehicle, warm[None])
     else:
         y0 = np.asarray(initial_state, dtype=float).copy()
         if y0.shape != (14,):

@@ -601,6 +601,10 @@ class Heightfield:
         """The grid heights as driven [m], float64 (nrow, ncol)."""
         return self.z_min + self.elevation * self.data.astype(np.float64)
 
+    @cached_property
+    def _flat_heights(self) -> np.ndarray:
+        return self.heights.reshape(-1)
+
     def contains(self, x: ArrayLike, y: ArrayLike) -> np.ndarray:
         """Whether points (x, y) [m] lie on the grid (edges included)."""
         x, y = np.asarray(x, float), np.asarray(y, float)
@@ -620,17 +624,9 @@ class Heightfield:
         Raises:
             ValueError: if a point lies off the grid.
         """
-        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
-        inside = self.contains(x, y)
-        if not np.all(inside):
-            bad = np.argwhere(~inside)[0]
-            raise ValueError(
-                f"point (x, y) = ({x[tuple(bad)]:.6g}, {y[tuple(bad)]:.6g}) m lies "
-                f"off the heightfield, x in [{self.x_range[0]:.6g}, "
-                f"{self.x_range[1]:.6g}], y in [{self.y_range[0]:.6g}, "
-                f"{self.y_range[1]:.6g}]. Build the "
-                "heightfield over the whole run."
-            )
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        if x.shape != y.shape:
+            x, y = np.broadcast_arrays(x, y)
         fx = (
             (x - self.x_range[0])
             / (self.x_range[1] - self.x_range[0])
@@ -641,12 +637,25 @@ class Heightfield:
             / (self.y_range[1] - self.y_range[0])
             * (self.nrow - 1)
         )
-        c = np.clip(np.floor(fx).astype(np.intp), 0, self.ncol - 2)
-        r = np.clip(np.floor(fy).astype(np.intp), 0, self.nrow - 2)
+        inside = self.contains(x, y)
+        if not inside.all():
+            bad = np.argwhere(~inside)[0]
+            raise ValueError(
+                f"point (x, y) = ({x[tuple(bad)]:.6g}, {y[tuple(bad)]:.6g}) m lies "
+                f"off the heightfield, x in [{self.x_range[0]:.6g}, "
+                f"{self.x_range[1]:.6g}], y in [{self.y_range[0]:.6g}, "
+                f"{self.y_range[1]:.6g}]. Build the "
+                "heightfield over the whole run."
+            )
+        # On the grid, 0 <= floor(f) <= n - 1: only the last column and row
+        # move back to the cell they close.
+        c = np.minimum(np.floor(fx).astype(np.intp), self.ncol - 2)
+        r = np.minimum(np.floor(fy).astype(np.intp), self.nrow - 2)
         u, v = fx - c, fy - r
-        h = self.heights
-        h00, h10 = h[r, c], h[r, c + 1]
-        h01, h11 = h[r + 1, c], h[r + 1, c + 1]
+        h = self._flat_heights
+        corner = r * self.ncol + c
+        h00, h10 = h[corner], h[corner + 1]
+        h01, h11 = h[corner + self.ncol], h[corner + (self.ncol + 1)]
         # Lower-right triangle (c, r), (c+1, r), (c+1, r+1) where u >= v;
         # upper-left (c, r), (c, r+1), (c+1, r+1) where u < v.
         lower = h00 + u * (h10 - h00) + v * (h11 - h10)

@@ -235,6 +235,8 @@ class Vehicle:
         """
         v = np.asarray(velocity, dtype=float)
         if self.damper == "linear":
+            if np.ndim(self.damping) == 0:
+                return np.zeros(v.shape)
             return np.zeros(np.broadcast_shapes(v.shape, (*np.shape(self.damping), 1)))
         f = np.asarray(self.mr_yield_force, dtype=float)[..., None]
         vm = np.asarray(self.mr_velocity, dtype=float)[..., None]

@@ -42,12 +42,15 @@ from terramech.tire import Tire
 
 __all__ = [
     "DEFAULT_RTOL",
+    "VALUE_FIELDS",
     "WHEEL_MODELS",
     "Mode",
     "Status",
     "WheelState",
+    "pack_state",
     "solve_gap",
     "solve_load",
+    "unpack_state",
 ]
 
 #: Default relative tolerance of the load balance |N - W| <= rtol W. The
@@ -124,6 +127,46 @@ class WheelState:
     def __getitem__(self, index) -> WheelState:
         """The state of some wheels (numpy indexing on every field)."""
         return WheelState(**{k: v[index] for k, v in self.as_dict().items()})
+
+
+#: The float fields of :class:`WheelState`, in the order of a packed state.
+VALUE_FIELDS = (
+    "load",
+    "normal_load",
+    "sinkage",
+    "deflection",
+    "critical_pressure",
+    "tractive_force",
+    "drawbar_pull",
+    "torque",
+    "resistance",
+    "rigid_sinkage",
+)
+
+
+def pack_state(state: WheelState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A state as three arrays: the step loops' and the wheel table's layout.
+
+    Returns:
+        ``(values, codes, converged)``: (10, *shape) floats in the order of
+        :data:`VALUE_FIELDS`, (2, *shape) int8 mode and status, and
+        (*shape) bool.
+    """
+    values = np.stack([np.asarray(getattr(state, f), float) for f in VALUE_FIELDS])
+    codes = np.stack([state.mode, state.status]).astype(np.int8)
+    return values, codes, np.asarray(state.converged, dtype=bool)
+
+
+def unpack_state(values, codes, converged) -> WheelState:
+    """The :class:`WheelState` of packed arrays (its fields are views of them).
+
+    Equal to ``WheelState(**fields)`` at a fraction of the cost of a frozen
+    dataclass's ``__init__`` (there is nothing to check).
+    """
+    state = object.__new__(WheelState)
+    state.__dict__.update(zip(VALUE_FIELDS, values, strict=True))
+    state.__dict__.update(mode=codes[0], status=codes[1], converged=converged)
+    return state
 
 
 # --------------------------------------------------------------------------

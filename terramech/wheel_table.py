@@ -19,15 +19,24 @@ default grid (tested against the direct solve, which stays the reference).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from terramech import _table_lookup
+from terramech._table_lookup import Cells, in_cells
 from terramech._validation import check_range
 from terramech.soil import Soil
 from terramech.tire import Tire
-from terramech.wheel import DEFAULT_RTOL, Status, WheelState, solve_gap
+from terramech.wheel import (
+    DEFAULT_RTOL,
+    VALUE_FIELDS,
+    Status,
+    WheelState,
+    solve_gap,
+    unpack_state,
+)
 
 __all__ = ["CELL_RTOL", "TABLE_POINTS", "WheelTable"]
 
@@ -38,18 +47,7 @@ TABLE_POINTS = 600
 MIN_GAP = 1e-6
 
 # The fields interpolated, in the order of the table's last axis.
-_FIELDS = (
-    "load",
-    "normal_load",
-    "sinkage",
-    "deflection",
-    "critical_pressure",
-    "tractive_force",
-    "drawbar_pull",
-    "torque",
-    "resistance",
-    "rigid_sinkage",
-)
+_FIELDS = VALUE_FIELDS
 
 
 #: Largest interpolation error accepted at a cell's midpoint: this share of
@@ -141,43 +139,6 @@ def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple[np.ndarray, np.ndar
     return switch, fits
 
 
-def _lookup(values, mode, offset, switch, sets, cells, f, gap):
-    """Values (m, F) and modes (m,) at fraction ``f`` of the given cells.
-
-    A regular cell interpolates with its stencil; a switch cell extrapolates
-    the branch on the gap's side of the switch from the four points on that
-    side.
-    """
-    sw = switch[sets, cells]
-    lower = gap < sw  # False where sw is NaN
-    upper = ~np.isnan(sw) & ~lower
-    first = np.where(lower, -3, np.where(upper, 1, offset[sets, cells]))
-    modes = np.where(
-        upper, mode[sets, np.minimum(cells + 1, mode.shape[1] - 1)], mode[sets, cells]
-    )
-    return _interpolate(values, sets, cells, first, f), modes
-
-
-def _interpolate(values, sets, cells, offset, f) -> np.ndarray:
-    """4-point Lagrange interpolation at fraction ``f`` of each cell.
-
-    The stencil is the points ``cell + offset + (0, 1, 2, 3)``; ``f`` in
-    [0, 1] is measured from the cell's first point.
-    """
-    first = np.clip(cells + offset, 0, values.shape[1] - 4)
-    t = f - offset  # position in stencil units: nodes at 0, 1, 2, 3
-    t1, t2, t3 = t - 1.0, t - 2.0, t - 3.0
-    weights = np.stack(
-        [-t1 * t2 * t3 / 6.0, t * t2 * t3 / 2.0, -t * t1 * t3 / 2.0, t * t1 * t2 / 6.0],
-        axis=-1,
-    )
-    points = values[sets[..., None], first[..., None] + _STENCIL]  # (..., 4, F)
-    return np.einsum("...kf,...k->...f", points, weights)
-
-
-_STENCIL = np.arange(4)
-
-
 def _columns(obj, names: tuple[str, ...], shape: tuple[int, ...]) -> dict:
     """The named fields broadcast to ``shape`` and laid out as (P, 1) columns."""
     size = int(np.prod(shape, dtype=int))
@@ -202,7 +163,8 @@ class WheelTable:
         set_index: (S) which of the P distinct parameter sets each is.
         log_gap0: log of the first grid gap [log m].
         step: grid spacing in log(gap).
-        values: (P, K, 10) the interpolated fields at the grid points.
+        values: (P, K, 10) the interpolated fields at the grid points (a
+            view of field-major storage).
         mode: (P, K) the mode at the grid points.
         good: (P, K - 1) whether cell k (between points k and k + 1) may be
             interpolated (certified at its midpoint).
@@ -230,6 +192,16 @@ class WheelTable:
     switch: np.ndarray
     sound: np.ndarray
     rtol: float
+    _cells: Cells = field(init=False, repr=False)
+    _columns: np.ndarray = field(init=False, repr=False)
+    _bases: dict = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        cells = Cells.of(self.mode, self.offset, self.switch, self.good)
+        object.__setattr__(self, "_cells", cells)
+        F = self.values.shape[-1]
+        columns = np.moveaxis(self.values, -1, 0).reshape(F, -1)  # a view if built
+        object.__setattr__(self, "_columns", columns)
 
     @classmethod
     def build(
@@ -294,7 +266,10 @@ class WheelTable:
         grid = np.broadcast_to(gaps, (P, int(points)))
         tight = min(rtol, _BUILD_RTOL)
         state = solve_gap(grid, sets_tire, sets_soil, k1_sets, rtol=tight)
-        values = np.stack([getattr(state, f) for f in _FIELDS], axis=-1)
+        # Field-major storage: each lookup gathers (F, 4, m) and every field
+        # of the result is a contiguous row. ``values`` is its (P, K, F) view.
+        columns = np.stack([getattr(state, f) for f in _FIELDS])  # (F, P, K)
+        values = np.moveaxis(columns, 0, -1)
         mode = np.asarray(state.mode)
         ok = np.asarray(state.converged) & (np.asarray(state.status) == Status.OK)
         offset, good = _stencils(mode, ok)
@@ -305,24 +280,31 @@ class WheelTable:
         # Certify every cell where interpolation errs most: at its midpoint,
         # and in a switch cell at the middle of each side of the switch. A
         # cell whose interpolant misses the direct solve there by more than
-        # CELL_RTOL (or gets the mode wrong) is solved directly.
+        # CELL_RTOL (or gets the mode wrong) is solved directly. The check
+        # runs the lookup that solve runs.
+        cells = Cells.of(mode, offset, switch, good)
+        flat_columns = columns.reshape(len(_FIELDS), -1)
         n_cells = int(points) - 1
-        cells = np.broadcast_to(np.arange(n_cells)[None, :], good.shape)
-        sets = np.broadcast_to(np.arange(P)[:, None], good.shape)
-        log_lo = log0 + step * cells
+        log_lo = log0 + step * np.broadcast_to(np.arange(n_cells), good.shape)
         log_sw = np.log(np.where(np.isnan(switch), np.exp(log_lo + 0.5 * step), switch))
         probes = (0.5 * (log_lo + log_sw), 0.5 * (log_sw + log_lo + step))
+        every_cell = np.arange(good.size)
         for probe in probes:
             check = solve_gap(np.exp(probe), sets_tire, sets_soil, k1_sets, rtol=tight)
-            exact = np.stack([getattr(check, f) for f in _FIELDS], axis=-1)
-            guess, guess_mode = _lookup(
-                values, mode, offset, switch, sets, cells, (probe - log_lo) / step,
-                np.exp(probe),
+            exact = np.stack([getattr(check, f) for f in _FIELDS])  # (F, P, K - 1)
+            scale = np.moveaxis(_scales(np.moveaxis(exact, 0, -1), sets_tire), -1, 0)
+            guess, guess_mode = in_cells(
+                flat_columns, cells, every_cell, ((probe - log_lo) / step).ravel(),
+                np.exp(probe).ravel(),
             )  # fmt: skip
-            error = np.abs(guess - exact) <= CELL_RTOL * _scales(exact, sets_tire)
-            good &= np.all(error, axis=-1) & (np.asarray(check.mode) == guess_mode)
+            exact, scale = exact.reshape(guess.shape), scale.reshape(guess.shape)
+            error = np.abs(guess - exact) <= CELL_RTOL * scale
+            fits = np.all(error, axis=0) & (
+                np.asarray(check.mode).ravel() == guess_mode
+            )
+            good &= fits.reshape(good.shape)
         sound = ok[:, :-1] & ok[:, 1:]
-        for array in (values, mode, good, offset, switch, sound, set_index):
+        for array in (columns, mode, good, offset, switch, sound, set_index):
             array.setflags(write=False)
         return cls(
             tire=sets_tire,
@@ -397,73 +379,98 @@ class WheelTable:
             ValueError: for a non-finite gap or shapes that do not broadcast.
         """
         g = np.asarray(gap, dtype=float)
-        if np.any(~np.isfinite(g)):
+        values, codes, flags, n_left, n_nonfinite = self.lookup(g)
+        if n_nonfinite:
             raise ValueError(
                 f"gap must be finite; got {float(g[~np.isfinite(g)].flat[0])}. "
                 "Check the wheel-centre and terrain heights."
             )
-        try:
-            sets = np.broadcast_to(self.set_index, g.shape)
-        except ValueError:
-            raise ValueError(
-                f"the table's parameter sets have shape {self.set_shape}, which does "
-                f"not broadcast to the gaps' shape {g.shape}. Build the table with "
-                "parameters shaped like the gaps (for example (n_copies, 1))."
-            ) from None
-        shape = g.shape
-        g, sets = g.ravel(), sets.ravel()
-        m = g.size
+        if n_left:
+            self.complete(g, values, codes, flags, warm_start)
+        return unpack_state(values, codes, flags[1])
+
+    def lookup(self, gap: np.ndarray) -> tuple:
+        """What the table answers, packed: the step loops' fast path.
+
+        :meth:`solve` is this, :meth:`complete` where the table did not
+        answer, and :func:`~terramech.wheel.unpack_state`.
+
+        Args:
+            gap: (*shape) gaps [m], float.
+
+        Returns:
+            ``(values, codes, flags, n_left, n_nonfinite)``: (10, *shape)
+            values in the order of :data:`~terramech.wheel.VALUE_FIELDS`,
+            (2, *shape) int8 mode and status, (2, *shape) bool whether the
+            table answered and whether converged, the number of gaps left to
+            :meth:`complete`, and the number that are not finite (then
+            nothing else is meaningful).
+        """
+        shape = gap.shape
+        out, codes, flags, n_left, n_nonfinite = _table_lookup.lookup(
+            gap.reshape(-1), self._base(shape), self.log_gap0, self.step,
+            self._columns, self._cells,
+        )  # fmt: skip
+        F = len(_FIELDS)
+        return (
+            out.reshape(F, *shape),
+            codes.reshape(2, *shape),
+            flags.reshape(2, *shape),
+            n_left,
+            n_nonfinite,
+        )
+
+    def complete(self, gap, values, codes, flags, warm_start=None) -> None:
+        """Solve directly, in place, the gaps :meth:`lookup` left (finite gaps).
+
+        Gaps beyond the grid or in a cell that failed its certification;
+        ``warm_start`` (a :class:`~terramech.wheel.WheelState` of the gaps'
+        shape, or None) starts the root finds where the table cannot.
+        """
+        g = gap.reshape(-1)
+        shape = gap.shape
+        F, m = len(_FIELDS), g.size
+        out, codes, flags = (
+            values.reshape(F, m),
+            codes.reshape(2, m),
+            flags.reshape(2, m),
+        )
+        direct = np.flatnonzero(~flags[0])
         K = self.mode.shape[1]
-        on = g > 0.0
-        pos = np.full(m, -1.0)
-        np.subtract(
-            np.log(g, where=on, out=np.full(m, -np.inf)), self.log_gap0, out=pos
-        )
-        pos /= self.step
-        cell = np.floor(np.where(on, pos, -1.0)).astype(np.int64)
-        inside = on & (cell >= 0) & (cell <= K - 2)
-        cell_c = np.clip(cell, 0, K - 2)
-        use = inside & self.good[sets, cell_c]
+        pos = (np.log(g[direct]) - self.log_gap0) / self.step
+        cell = np.floor(pos).astype(np.int64)
+        inside = (cell >= 0) & (cell <= K - 2)
+        sets = self._base(shape)[direct] // (K - 1)
+        warm = self._warm(direct, g[direct], sets, cell, inside, shape, warm_start)
+        self._direct(direct, g[direct], sets, warm, out, codes, flags)
 
-        status = np.zeros(m, dtype=np.int8)
-        converged = np.ones(m, dtype=bool)
-        if use.all():  # the common case: every wheel from the table
-            out, mode = _lookup(
-                self.values, self.mode, self.offset, self.switch, sets, cell_c,
-                pos - cell_c, g,
-            )  # fmt: skip
-            return self._state(out, mode.astype(np.int8), status, converged, shape)
-        out = np.zeros((m, len(_FIELDS)))
-        mode = np.zeros(m, dtype=np.int8)
-        idx = np.flatnonzero(use)
-        if idx.size:
-            s, c = sets[idx], cell_c[idx]
-            out[idx], mode[idx] = _lookup(
-                self.values, self.mode, self.offset, self.switch, s, c, pos[idx] - c,
-                g[idx],
-            )  # fmt: skip
-        direct = np.flatnonzero(on & ~use)
-        if direct.size:
-            warm = self._warm(direct, g, sets, cell, inside, shape, warm_start)
-            self._direct(direct, g, sets, warm, out, mode, status, converged)
-        return self._state(out, mode, status, converged, shape)
-
-    @staticmethod
-    def _state(out, mode, status, converged, shape) -> WheelState:
-        fields = {name: out[:, k].reshape(shape) for k, name in enumerate(_FIELDS)}
-        return WheelState(
-            mode=mode.reshape(shape),
-            status=status.reshape(shape),
-            converged=converged.reshape(shape),
-            **fields,
-        )
+    def _base(self, shape: tuple[int, ...]) -> np.ndarray:
+        """(m,) the first flat cell of each gap's parameter set: ``set (K - 1)``."""
+        base = self._bases.get(shape)
+        if base is None:
+            try:
+                sets = np.broadcast_to(self.set_index, shape)
+            except ValueError:
+                raise ValueError(
+                    f"the table's parameter sets have shape {self.set_shape}, which "
+                    f"does not broadcast to the gaps' shape {shape}. Build the table "
+                    "with parameters shaped like the gaps (for example (n_copies, 1))."
+                ) from None
+            base = sets.ravel() * (self.mode.shape[1] - 1)
+            base.setflags(write=False)
+            if len(self._bases) >= 8:
+                self._bases.pop(next(iter(self._bases)))
+            self._bases[shape] = base
+        return base
 
     def _warm(self, idx, g, sets, cell, inside, shape, warm_start) -> WheelState:
         """Starting points for the direct solves: the table's, else the caller's.
 
-        Inside the grid the sinkage and deflection are interpolated linearly
-        between the cell's ends (close enough to start a root find near its
-        end even where the mode changes in the cell).
+        ``idx`` are the flat positions of the direct solves; ``g``, ``sets``,
+        ``cell`` and ``inside`` are theirs. Inside the grid the sinkage and
+        deflection are interpolated linearly between the cell's ends (close
+        enough to start a root find near its end even where the mode changes
+        in the cell).
         """
         warm = None
         if warm_start is not None:
@@ -476,14 +483,13 @@ class WheelTable:
                 warm = None  # a state of another shape: start from the table
         if warm is None:
             warm = {f.name: np.zeros(idx.size) for f in fields(WheelState)}
-        here = inside[idx]
+        here = inside.copy()
         # Only sound cells start the root finds: next to a bottomed-out tire
         # N(delta) is not monotone and a start there misleads the bracket.
-        here[here] = self.sound[sets[idx[here]], cell[idx[here]]]
+        here[here] = self.sound[sets[here], cell[here]]
         if np.any(here):
-            j = idx[here]
-            s, c = sets[j], cell[j]
-            f = (np.log(g[j]) - self.log_gap0) / self.step - c
+            s, c = sets[here], cell[here]
+            f = (np.log(g[here]) - self.log_gap0) / self.step - c
             for name in ("rigid_sinkage", "deflection"):
                 k = _FIELDS.index(name)
                 lo, hi = self.values[s, c, k], self.values[s, c + 1, k]
@@ -492,20 +498,19 @@ class WheelTable:
                 warm[name] = value
         return WheelState(**warm)
 
-    def _direct(self, idx, g, sets, warm, out, mode, status, converged):
-        s = sets[idx]
+    def _direct(self, idx, g, s, warm, out, codes, flags):
         tire = Tire(**{n: np.asarray(getattr(self.tire, n))[s, 0] for n in _TIRE})
         soil_fields = {n: np.asarray(getattr(self.soil, n))[s, 0] for n in _SOIL}
         soil = Soil(name=self.soil.name, **soil_fields)
         state = solve_gap(
-            g[idx],
+            g,
             tire,
             soil,
             self.tire_stiffness[s, 0],
             warm_start=warm,
             rtol=self.rtol,
         )
-        out[idx] = np.stack([getattr(state, f) for f in _FIELDS], axis=-1)
-        mode[idx] = state.mode
-        status[idx] = state.status
-        converged[idx] = state.converged
+        out[:, idx] = np.stack([getattr(state, f) for f in _FIELDS])
+        codes[0, idx] = state.mode
+        codes[1, idx] = state.status
+        flags[1, idx] = state.converged
