@@ -30,7 +30,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["IMPLEMENTATION", "Cells", "lookup", "lookup_numpy"]
+__all__ = [
+    "IMPLEMENTATION",
+    "Cells",
+    "couple",
+    "couple_numpy",
+    "lookup",
+    "lookup_numpy",
+]
 
 _STENCIL = np.arange(4)
 
@@ -189,8 +196,59 @@ def lookup_numpy(g, base, log_gap0, step, columns, cells):
     return out, codes, flags, m - int(np.count_nonzero(flags[0])), 0
 
 
+def couple_numpy(xipos, bodies, qvel, dofs, h, radius, base, log_gap0, step,
+                 columns, cells, xfrc):  # fmt: skip
+    """One coupling step of n cars: wheel heights, gaps, table, tire loads.
+
+    Args:
+        xipos: (n, nbody, 3) body centres of mass [m].
+        bodies: (4,) the wheel bodies.
+        qvel: (n, nv) velocities.
+        dofs: (4,) the suspension slides (their velocities must be finite).
+        h: (n, 4) terrain heights [m].
+        radius: (n,) tire radii [m].
+        base: as :func:`lookup_numpy`, for the (n * 4) gaps.
+        log_gap0: as :func:`lookup_numpy`.
+        step: as :func:`lookup_numpy`.
+        columns: as :func:`lookup_numpy`.
+        cells: as :func:`lookup_numpy`.
+        xfrc: (n, nbody, 6) applied forces; the vertical force on each wheel
+            body is set to its tire load where the table answered.
+
+    Returns:
+        ``(z, out, codes, flags, n_left, n_nonfinite)``: (n, 4) wheel-centre
+        heights and :func:`lookup_numpy`'s answers on the (n * 4) gaps
+        ``h - (z - R)``; ``n_nonfinite`` also counts non-finite slide
+        velocities (then nothing else is meaningful).
+    """
+    z = xipos[:, bodies, 2]
+    if not np.isfinite(qvel[:, dofs].sum()):
+        m = z.size
+        flags = np.zeros((2, m), dtype=bool)
+        return (
+            z,
+            np.zeros((columns.shape[0], m)),
+            np.zeros((2, m), np.int8),
+            flags,
+            m,
+            1,
+        )
+    gap = h - (z - radius[:, None])
+    out, codes, flags, n_left, n_nonfinite = lookup_numpy(
+        gap.reshape(-1), base, log_gap0, step, columns, cells
+    )
+    if not n_nonfinite:
+        answered = flags[0].reshape(z.shape)
+        loads = out[0].reshape(z.shape)
+        if n_left:
+            loads = np.where(answered, loads, xfrc[:, bodies, 2])
+        xfrc[:, bodies, 2] = loads
+    return z, out, codes, flags, n_left, n_nonfinite
+
+
 IMPLEMENTATION = "numpy"
 lookup = lookup_numpy
+couple = couple_numpy
 
 if os.environ.get("TERRAMECH_NUMBA", "1") != "0":
     try:
@@ -199,57 +257,86 @@ if os.environ.get("TERRAMECH_NUMBA", "1") != "0":
         numba = None
     if numba is not None:
 
+        @numba.njit(cache=True, nogil=True, inline="always")
+        def _one(i, gi, b, log_gap0, step, K, columns, ints, floats, out, codes,
+                 flags):  # fmt: skip
+            """Wheel i of gap gi: 0 answered, 1 left to the direct solve, 2 NaN."""
+            F = columns.shape[0]
+            codes[1, i] = 0
+            flags[1, i] = True
+            if not math.isfinite(gi):
+                flags[0, i] = False
+                return 2
+            if not gi > 0.0:  # off the ground
+                for f in range(F):
+                    out[f, i] = 0.0
+                codes[0, i] = 0
+                flags[0, i] = True
+                return 0
+            pos = math.log(gi)
+            pos -= log_gap0
+            pos /= step
+            if not (pos >= 0.0 and pos < K - 1):
+                flags[0, i] = False
+                return 1
+            c = int(pos)
+            cell = b + c
+            if not ints[3, cell]:  # not certified
+                flags[0, i] = False
+                return 1
+            fr = pos - c
+            s0, t, md = ints[0, cell], fr + floats[0, cell], ints[1, cell]
+            if gi >= floats[1, cell]:  # above the switch
+                s0, t, md = s0 + 4, fr - 1.0, ints[2, cell]
+            bb, cc, d = t - 1.0, t - 2.0, t - 3.0
+            bc, ad = bb * cc, t * d
+            w0 = bc * d * (-1.0 / 6.0)
+            w1 = ad * cc * 0.5
+            w2 = ad * bb * -0.5
+            w3 = bc * t * (1.0 / 6.0)
+            for f in range(F):
+                v = columns[f, s0] * w0
+                v += columns[f, s0 + 1] * w1
+                v += columns[f, s0 + 2] * w2
+                v += columns[f, s0 + 3] * w3
+                out[f, i] = v
+            codes[0, i] = md
+            flags[0, i] = True
+            return 0
+
         @numba.njit(cache=True, nogil=True)
         def _kernel(g, base, log_gap0, step, K, columns, ints, floats, out, codes,
                     flags):  # fmt: skip
-            F = columns.shape[0]
             n_left = n_nonfinite = 0
             for i in range(g.size):
-                gi = g[i]
-                codes[1, i] = 0
-                flags[1, i] = True
-                if not math.isfinite(gi):
-                    flags[0, i] = False
-                    n_left += 1
-                    n_nonfinite += 1
-                    continue
-                if not gi > 0.0:  # off the ground
-                    for f in range(F):
-                        out[f, i] = 0.0
-                    codes[0, i] = 0
-                    flags[0, i] = True
-                    continue
-                pos = math.log(gi)
-                pos -= log_gap0
-                pos /= step
-                if not (pos >= 0.0 and pos < K - 1):
-                    flags[0, i] = False
-                    n_left += 1
-                    continue
-                c = int(pos)
-                cell = base[i] + c
-                if not ints[3, cell]:  # not certified
-                    flags[0, i] = False
-                    n_left += 1
-                    continue
-                fr = pos - c
-                s0, t, md = ints[0, cell], fr + floats[0, cell], ints[1, cell]
-                if gi >= floats[1, cell]:  # above the switch
-                    s0, t, md = s0 + 4, fr - 1.0, ints[2, cell]
-                b, cc, d = t - 1.0, t - 2.0, t - 3.0
-                bc, ad = b * cc, t * d
-                w0 = bc * d * (-1.0 / 6.0)
-                w1 = ad * cc * 0.5
-                w2 = ad * b * -0.5
-                w3 = bc * t * (1.0 / 6.0)
-                for f in range(F):
-                    v = columns[f, s0] * w0
-                    v += columns[f, s0 + 1] * w1
-                    v += columns[f, s0 + 2] * w2
-                    v += columns[f, s0 + 3] * w3
-                    out[f, i] = v
-                codes[0, i] = md
-                flags[0, i] = True
+                r = _one(i, g[i], base[i], log_gap0, step, K, columns, ints, floats,
+                         out, codes, flags)  # fmt: skip
+                n_left += r != 0
+                n_nonfinite += r == 2
+            return n_left, n_nonfinite
+
+        @numba.njit(cache=True, nogil=True)
+        def _couple_kernel(xipos, bodies, qvel, dofs, h, radius, base, log_gap0,
+                           step, K, columns, ints, floats, xfrc, z, out, codes,
+                           flags):  # fmt: skip
+            n = h.shape[0]
+            for c in range(n):
+                for w in range(4):
+                    if not math.isfinite(qvel[c, dofs[w]]):
+                        return n * 4, 1
+            n_left = n_nonfinite = 0
+            for c in range(n):
+                for w in range(4):
+                    i = 4 * c + w
+                    zi = xipos[c, bodies[w], 2]
+                    z[c, w] = zi
+                    gi = h[c, w] - (zi - radius[c])
+                    r = _one(i, gi, base[i], log_gap0, step, K, columns, ints,
+                             floats, out, codes, flags)  # fmt: skip
+                    n_left += r != 0
+                    n_nonfinite += r == 2
+                    if r == 0:
+                        xfrc[c, bodies[w], 2] = out[0, i]
             return n_left, n_nonfinite
 
         def lookup_numba(g, base, log_gap0, step, columns, cells):
@@ -264,5 +351,24 @@ if os.environ.get("TERRAMECH_NUMBA", "1") != "0":
             )  # fmt: skip
             return out, codes, flags, n_left, n_nonfinite
 
+        def couple_numba(xipos, bodies, qvel, dofs, h, radius, base, log_gap0, step,
+                         columns, cells, xfrc):  # fmt: skip
+            """:func:`couple_numpy`, compiled: one call for the whole step."""
+            n = h.shape[0]
+            m = 4 * n
+            z = np.empty((n, 4))
+            out = np.empty((columns.shape[0], m))
+            codes = np.empty((2, m), dtype=np.int8)
+            flags = np.zeros((2, m), dtype=bool)
+            n_left, n_nonfinite = _couple_kernel(
+                xipos, bodies, qvel, dofs, h, radius, base, log_gap0, step,
+                cells.n_points, columns, cells.ints, cells.floats, xfrc, z, out,
+                codes, flags,
+            )  # fmt: skip
+            if n_nonfinite:  # the numpy twin says which (and gives z)
+                z = xipos[:, bodies, 2]
+            return z, out, codes, flags, n_left, n_nonfinite
+
         IMPLEMENTATION = "numba"
         lookup = lookup_numba
+        couple = couple_numba

@@ -266,6 +266,13 @@ def _check_runs(copies: Sequence[Copy]) -> Run:
         raise ValueError("copies must hold at least one Copy; got none.")
     run = copies[0].run
     for i, c in enumerate(copies):
+        if c.run.integrator != "euler":
+            raise ValueError(
+                f"copy {i} has run.integrator = {c.run.integrator!r}; copies step in "
+                "lock step with semi-implicit Euler (mujoco.batch runs the coupling "
+                "between MuJoCo's half steps and refuses Python callbacks). Use "
+                "integrator='euler', or terramech.car.simulate for an RK4 run."
+            )
         if c.run.timestep != run.timestep or c.run.n_steps != run.n_steps:
             raise ValueError(
                 f"every copy must step in lock step: copy {i} has run.timestep = "
@@ -446,39 +453,53 @@ def simulate_copies(
     report = max(1, run.n_steps // 100)
     for k in range(run.n_steps + 1):
         h = heights[k]
-        z = xipos[:, names.wheel_bodies, 2]
-        rate = qvel[:, names.slide_dofs]
         stopped = False
-        if not np.isfinite(z.sum() + rate.sum()):
-            # the soil solve refuses non-finite gaps
-            lost = running & ~np.all(np.isfinite(z) & np.isfinite(rate), axis=1)
-            for i in np.flatnonzero(lost):
-                messages[i] = (
-                    f"copy {i} at t = {k * run.timestep:.6g} s: the state is not "
-                    "finite. Check the time step and the vehicle parameters."
-                )
-            running &= ~lost
-            stopped = bool(lost.any())
-        if stopped or not every_copy:
-            if not running.any():
-                break
-            # Stopped copies stay in the call (the stacked soil keeps its
-            # shape and its table) with their wheels 1 m above the ground:
-            # airborne, no root finds, no effect on the others.
-            z = np.where(running[:, None], z, h + radius + 1.0)
-            rate = np.where(running[:, None], rate, 0.0)
-        if wheels is not None:  # the tabulated soil: packed, no states built
-            values, codes, converged, slide, sound = wheels.solve(h, z, rate)
-            coupling = None if sound else wheels.coupling(h, z, rate)
-        else:
-            coupling = _solve(ground_all, vehicle_all, h, z, rate, warm, copies)
-            warm = coupling.state
-            values, codes, converged = pack_state(warm)
-            slide = coupling.slide_force
-            # One cheap test for the common case; the per-copy one if it fails.
-            sound = bool(converged.all()) and bool(
-                np.isfinite(coupling.wheel_force.sum() + slide.sum())
+        # While every copy runs, the tabulated soil takes one compiled call
+        # from MuJoCo's arrays to the tire loads in xfrc_applied.
+        fast = (
+            wheels.couple(xipos, qvel, h, xfrc, names)
+            if wheels and every_copy
+            else None
+        )
+        if fast is not None:
+            z, values, codes, converged, slide, sound = fast
+            coupling = (
+                None if sound else wheels.coupling(h, z, qvel[:, names.slide_dofs])
             )
+        else:
+            z = xipos[:, names.wheel_bodies, 2]
+            rate = qvel[:, names.slide_dofs]
+            if not np.isfinite(z.sum() + rate.sum()):
+                # the soil solve refuses non-finite gaps
+                lost = running & ~np.all(np.isfinite(z) & np.isfinite(rate), axis=1)
+                for i in np.flatnonzero(lost):
+                    messages[i] = (
+                        f"copy {i} at t = {k * run.timestep:.6g} s: the state is not "
+                        "finite. Check the time step and the vehicle parameters."
+                    )
+                running &= ~lost
+                stopped = bool(lost.any())
+            if stopped or not every_copy:
+                if not running.any():
+                    break
+                # Stopped copies stay in the call (the stacked soil keeps its
+                # shape and its table) with their wheels 1 m above the ground:
+                # airborne, no root finds, no effect on the others.
+                z = np.where(running[:, None], z, h + radius + 1.0)
+                rate = np.where(running[:, None], rate, 0.0)
+            if wheels is not None:  # the tabulated soil: packed, no states built
+                values, codes, converged, slide, sound = wheels.solve(h, z, rate)
+                coupling = None if sound else wheels.coupling(h, z, rate)
+            else:
+                coupling = _solve(ground_all, vehicle_all, h, z, rate, warm, copies)
+                warm = coupling.state
+                values, codes, converged = pack_state(warm)
+                slide = coupling.slide_force
+                # One cheap test for the common case; the per-copy one if not.
+                sound = bool(converged.all()) and bool(
+                    np.isfinite(coupling.wheel_force.sum() + slide.sum())
+                )
+            xfrc[:, names.wheel_bodies, 2] = values[0]  # the tire loads
         if not sound:
             bad = running & _bad_copies(coupling, z)
             time = float(k * run.timestep)
@@ -495,7 +516,6 @@ def simulate_copies(
             # Basic slicing while every copy runs: no gathers on the hot path.
             every_copy = False
         sel = slice(None) if every_copy else active
-        xfrc[:, names.wheel_bodies, 2] = values[0]  # the tire loads
         if mr:
             qfrc[:, names.slide_dofs] = slide
         if k % every == 0:

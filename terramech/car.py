@@ -42,7 +42,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from terramech import mjcf
+from terramech import _table_lookup, mjcf
 from terramech._validation import check_range
 from terramech.soil import Soil
 from terramech.terrain import (
@@ -505,7 +505,7 @@ class _Wheels:
         tabulated = isinstance(ground, SoilGround) and ground.method == "table"
         self.table = ground.table(self.k1) if tabulated else None
         self.mr = vehicle.damper != "linear"
-        self._warm, self._last = warm, None
+        self._warm, self._last, self._radius = warm, None, None
 
     def warm(self) -> WheelState | None:
         """The last answer as a state (built when first asked)."""
@@ -542,6 +542,57 @@ class _Wheels:
             sound = bool(converged.all()) and bool(np.isfinite(values[0].sum()))
         self._last, self._warm = (values, codes, converged), None
         return values, codes, converged, slide, sound
+
+    def couple(self, xipos, qvel, h, xfrc, names: _Names):
+        """One coupling step straight from MuJoCo's arrays (tabulated soil only).
+
+        :meth:`solve` with the wheel heights read and the tire loads written
+        in the same compiled call (:func:`terramech._table_lookup.couple`):
+        the numbers :meth:`solve` gives, bit for bit.
+
+        Args:
+            xipos: (n, nbody, 3) bodies' centres of mass [m].
+            qvel: (n, nv) velocities.
+            h: (n, 4) terrain heights [m].
+            xfrc: (n, nbody, 6) applied forces; the wheels' vertical forces
+                are set to their tire loads.
+            names: the model's element indices.
+
+        Returns:
+            None (nothing written) without a table or when the state is not
+            finite: take :meth:`solve` then. Else ``(z, values, codes,
+            converged, slide, sound)``: the (n, 4) wheel-centre heights [m]
+            and :meth:`solve`'s answer.
+        """
+        if self.table is None:
+            return None
+        if self._radius is None or self._radius.shape[0] != h.shape[0]:
+            radius = np.asarray(self.radius, dtype=float).reshape(-1)
+            self._radius = np.ascontiguousarray(np.broadcast_to(radius, h.shape[0]))
+        table = self.table
+        z, out, codes, flags, n_left, n_nonfinite = _table_lookup.couple(
+            xipos, names.wheel_bodies, qvel, names.slide_dofs, h, self._radius,
+            table._base(h.shape), table.log_gap0, table.step, table._columns,
+            table._cells, xfrc,
+        )  # fmt: skip
+        if n_nonfinite:
+            return None
+        shape = h.shape
+        values, codes, flags = (
+            out.reshape(-1, *shape),
+            codes.reshape(2, *shape),
+            flags.reshape(2, *shape),
+        )
+        if n_left:
+            gap = h - (z - self.radius)
+            table.complete(gap, values, codes, flags, self.warm())
+            xfrc[:, names.wheel_bodies, 2] = values[0]
+        converged = flags[1]
+        sound = not n_left or bool(converged.all())
+        self._last, self._warm = (values, codes, converged), None
+        rate = qvel[:, names.slide_dofs] if self.mr else None
+        slide = -self.vehicle.mr_force(rate) if self.mr else None
+        return z, values, codes, converged, slide, sound
 
     def coupling(self, h, z, rate) -> Coupling:
         """The last answer as :func:`coupling_forces` gives it (for messages)."""
@@ -961,10 +1012,33 @@ class _Hook:
         self.names, self.recorder = names, recorder
         self.wheels = _Wheels(ground, vehicle, warm)
         self.xfrc, self.qfrc = data.xfrc_applied, data.qfrc_applied
+        # Views of the data's arrays, as one copy of a batch: (1, ...).
+        self.xipos, self.qvel = data.xipos[None], data.qvel[None]
+        self.xfrc1, self.qpos = data.xfrc_applied[None], data.qpos
 
     def __call__(self, data, h: np.ndarray, record: bool) -> str | None:
         """Apply the forces for terrain heights h (4,); a message if it fails."""
         names = self.names
+        fast = self.wheels.couple(self.xipos, self.qvel, h[None, :], self.xfrc1, names)
+        if fast is not None:
+            z, values, codes, converged, slide, sound = fast
+            if not sound:
+                h = h[None, :]
+                rate = self.qvel[:, names.slide_dofs]
+                message = _failure(
+                    self.wheels.coupling(h, z, rate), z, float(data.time)
+                )
+                if message is not None:
+                    return message
+            if slide is not None:
+                self.qfrc[names.slide_dofs] = slide[0]
+            if record:
+                q = self.qpos
+                self.recorder.add(
+                    q[names.chassis_qpos], z[0], q[names.slide_qpos], h, values, codes,
+                    converged,
+                )  # fmt: skip
+            return None
         z = data.xipos[names.wheel_bodies, 2][None, :]
         rate = data.qvel[names.slide_dofs][None, :]
         if not np.isfinite(z.sum() + rate.sum()):  # the solve refuses such gaps

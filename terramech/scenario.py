@@ -19,7 +19,8 @@ unknown key is refused with a did-you-mean suggestion. Tables:
   coordinates xi, default zeros) or ``seed`` (draw them); ``resolution``
   (heightfield grid spacing [m]).
 - ``[run]``: ``speed`` [m/s], ``duration`` [s], ``timestep`` [s],
-  ``start_x`` [m].
+  ``start_x`` [m], ``integrator`` (``"euler"``, the default, or ``"rk4"``
+  for single runs: see :class:`terramech.car.Run`).
 
 - ``[uncertainty]``: uncertain inputs and the method (collocation or Monte
   Carlo); see :mod:`terramech.uncertainty`. Every node is built as a
@@ -48,7 +49,7 @@ import numpy as np
 
 from pc import Normal as Normal_
 from terramech._validation import check_range
-from terramech.car import Run
+from terramech.car import INTEGRATORS, Run
 from terramech.soil import SOIL_NAMES, Soil
 from terramech.terrain import (
     DEFAULT_RESOLUTION,
@@ -165,7 +166,7 @@ _TERRAIN_KEYS = (
     "std", "correlation_x", "correlation_y", "kl_terms", "field", "seed", "resolution",
 )  # fmt: skip
 _BUMP_KEYS = ("x", "y", "height", "length", "width")
-_RUN_KEYS = ("speed", "duration", "timestep", "start_x")
+_RUN_KEYS = ("speed", "duration", "timestep", "start_x", "integrator")
 _TABLES = {
     "vehicle": _VEHICLE_KEYS,
     "tire": _TIRE_KEYS,
@@ -424,7 +425,12 @@ def _terrain(table: dict) -> tuple[object, float]:
 
 def _run(table: dict) -> Run:
     _check_keys("run", table, _RUN_KEYS)
-    values = {k: _number(f"run.{k}", v) for k, v in table.items()}
+    values = {
+        k: _string("run.integrator", v, INTEGRATORS)
+        if k == "integrator"
+        else _number(f"run.{k}", v)
+        for k, v in table.items()
+    }
     try:
         run = Run(**values)
         check_range(
@@ -491,6 +497,13 @@ def _build(doc: dict, name: str, text: str) -> Scenario:
 
 
 def _check_every(run: Run, spec: Uncertainty) -> None:
+    if run.integrator != "euler":
+        raise ScenarioError(
+            f"run.integrator = {run.integrator!r} cannot be used with [uncertainty]: "
+            "a study steps its nodes in lock step with mujoco.batch, which runs "
+            "the coupling between MuJoCo's half steps (semi-implicit Euler). "
+            "Remove run.integrator (or set it to 'euler') for studies."
+        )
     every = spec.output_interval / run.timestep
     if abs(every - round(every)) > 1e-6 * every or round(every) < 1:
         raise ScenarioError(

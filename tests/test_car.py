@@ -299,3 +299,106 @@ def test_run_leaving_the_heightfield_is_refused():
 def test_errors_name_the_input(build, match):
     with pytest.raises(ValueError, match=match):
         build()
+
+
+# --------------------------------------------------------------------------
+# The step loops' packed wheel solve and MuJoCo's RK4.
+
+
+@pytest.mark.parametrize(
+    ("ground", "vehicle"),
+    [
+        (SoilGround(), HEAVY),
+        (SoilGround(method="direct"), HEAVY),
+        (RigidGround(), LIGHT),
+        (SoilGround(), Vehicle(damper="mr")),
+    ],
+    ids=["table", "direct", "rigid", "mr-damper"],
+)
+def test_the_loops_wheel_solve_is_coupling_forces_bit_for_bit(ground, vehicle):
+    from terramech.car import _Wheels
+
+    rng = np.random.default_rng(3)
+    h = rng.uniform(-0.05, 0.05, (8, 4))
+    z = h + 0.5 - rng.uniform(-0.01, 0.12, (8, 4))  # airborne to deep
+    rate = rng.uniform(-1.0, 1.0, (8, 4))
+    hook = coupling_forces(ground, vehicle, h, z, rate)
+    values, codes, converged, slide, sound = _Wheels(ground, vehicle, None).solve(
+        h, z, rate
+    )
+    assert sound == bool(np.all(hook.state.converged))
+    np.testing.assert_array_equal(values[0], hook.wheel_force)
+    np.testing.assert_array_equal(codes[0], hook.state.mode)
+    np.testing.assert_array_equal(converged, hook.state.converged)
+    for i, name in enumerate(("load", "normal_load", "sinkage", "deflection")):
+        np.testing.assert_array_equal(values[i], getattr(hook.state, name))
+    if vehicle.damper == "linear":
+        assert slide is None and not np.any(hook.slide_force)
+    else:
+        np.testing.assert_array_equal(slide, hook.slide_force)
+
+
+def test_an_unknown_integrator_is_refused():
+    with pytest.raises(ValueError, match=r"run\.integrator must be one of euler, rk4"):
+        Run(integrator="rk45")
+
+
+def test_rk4_converges_at_fourth_order_speed_where_euler_is_first_order():
+    """Set C heavy at 20 m/s over 1 s, against RK4 at 0.5 ms (converged).
+
+    Measured: RK4 at 5 ms errs 4.5e-5 of peak-to-peak, Euler at 1 ms 2.5e-3
+    (first order: its error halves with the step). Bounds with a margin of
+    about 3 on each.
+    """
+    run = Run(speed=20.0, duration=1.0)
+    hf = run_heightfield(Sinusoidal(), HEAVY, run)
+
+    def drive(timestep, integrator):
+        r = Run(speed=20.0, duration=1.0, timestep=timestep, integrator=integrator)
+        return simulate(hf, vehicle=HEAVY, run=r)
+
+    reference = drive(5e-4, "rk4")
+
+    def error(result, every):
+        worst = 0.0
+        for a, b in zip(result.dofs().values(), reference.dofs().values(), strict=True):
+            worst = max(worst, np.max(np.abs(a - b[::every])) / np.ptp(b))
+        return worst
+
+    rk4 = error(drive(5e-3, "rk4"), 10)
+    euler = error(drive(1e-3, "euler"), 2)
+    assert rk4 <= 1.5e-4
+    assert 1e-3 <= euler <= 8e-3
+    assert drive(5e-3, "rk4").time.size == 201  # a sample per step, and the last
+
+
+def test_rk4_at_rest_stays_at_rest_and_restores_the_callback():
+    # Rigid flat ground: the rest state balances every force exactly enough
+    # that nothing moves by more than the root-find tolerance allows.
+    before = mujoco.get_mjcb_control()
+    r = simulate(Flat(), ground=RigidGround(), run=Run(duration=0.5, timestep=5e-3,
+                                                       integrator="rk4"))  # fmt: skip
+    assert r.complete and _drift(r) <= 1e-9
+    assert mujoco.get_mjcb_control() is before
+
+
+def test_an_rk4_failure_keeps_the_samples_and_restores_the_callback():
+    # rest_gap calls solve once, then four stages per step: call 48 after
+    # that is the first stage of step 12 (t = 0.06 s at 5 ms), before its
+    # sample is kept.
+    ground = _NaNAfter(49)
+    run = Run(duration=0.2, timestep=5e-3, integrator="rk4")
+    with pytest.raises(SimulationError, match=r"wheel fr at t = 0\.06 s") as caught:
+        simulate(Flat(), ground=ground, run=run)
+    result = caught.value.result
+    assert result.time.size == 12 and np.all(np.isfinite(result.heave))
+    assert mujoco.get_mjcb_control() is None
+
+
+def test_copies_refuse_rk4():
+    from terramech.batch import Copy, simulate_copies
+
+    run = Run(duration=0.01, integrator="rk4")
+    c = Copy(run_heightfield(Flat(), LIGHT, run), LIGHT, RigidGround(), run)
+    with pytest.raises(ValueError, match=r"integrator=.euler., or terramech\.car"):
+        simulate_copies([c])

@@ -229,3 +229,23 @@ def test_compare_ode_writes_the_report(tmp_path, capsys):
     # The issue's bound: MuJoCo within 2 % of the ODE's peak-to-peak.
     assert report["max_relative_error"] < 0.02
     assert (out / "ode_comparison.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_integrator_is_read_and_checked():
+    s = parse_scenario('[run]\nintegrator = "rk4"\ntimestep = 0.005\n')
+    assert s.run.integrator == "rk4" and s.run.timestep == 0.005
+    assert parse_scenario("").run.integrator == "euler"
+    with pytest.raises(ScenarioError, match="run.integrator must be one of"):
+        parse_scenario('[run]\nintegrator = "rk45"\n')
+    study = """[run]
+integrator = "rk4"
+[uncertainty]
+order = 2
+[[uncertainty.parameter]]
+name = "soil.moisture"
+distribution = "uniform"
+low = 10.0
+high = 20.0
+"""
+    with pytest.raises(ScenarioError, match="cannot be used with \\[uncertainty\\]"):
+        parse_scenario(study)

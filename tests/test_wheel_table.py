@@ -1,5 +1,9 @@
 """The tabulated wheel response against the direct solve it replaces."""
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -128,3 +132,161 @@ def test_identical_parameter_sets_share_one_table():
     gaps = np.random.default_rng(5).uniform(0.01, 0.12, (64, 4))
     single = WheelTable.build(Tire(), Soil.michigan_sandy_loam(15.0), K1)
     np.testing.assert_array_equal(table.solve(gaps).load, single.solve(gaps).load)
+
+
+def _lookup_inputs(table, gaps):
+    """The flat arguments of the lookups for gaps of the table's set shape."""
+    base = table._base(gaps.shape)
+    return gaps.ravel(), base, table.log_gap0, table.step, table._columns, table._cells
+
+
+@pytest.fixture(scope="module")
+def mixed_table_and_gaps():
+    # Two parameter sets; gaps off the ground, below and beyond the grid, in
+    # switch cells and across the rigid/flexible range: every branch.
+    soil = Soil.michigan_sandy_loam(np.array([[15.0], [25.0]]))
+    table = WheelTable.build(Tire(), soil, K1, max_gap=0.12)
+    rng = np.random.default_rng(7)
+    gaps = rng.uniform(-0.01, 0.14, (2, 500))
+    gaps[:, :3] = [0.0, 1e-8, 0.2]
+    switch = table.switch[~np.isnan(table.switch)]
+    gaps[0, 3 : 3 + switch.size] = switch[0] * (
+        1 + np.array([-1e-9, 1e-9])[: switch.size]
+    )
+    return table, gaps
+
+
+def test_compiled_lookup_agrees_with_numpy(mixed_table_and_gaps):
+    """The numba loop and the numpy path are the same arithmetic per wheel.
+
+    They may differ by an ulp or two (the logarithm comes from different
+    libraries): values to 1e-14 of their scale, identical modes and flags.
+    """
+    from terramech import _table_lookup
+
+    if os.environ.get("TERRAMECH_NUMBA") == "0":
+        pytest.skip("the compiled lookup is switched off (TERRAMECH_NUMBA=0)")
+    assert _table_lookup.IMPLEMENTATION == "numba"  # the test set-up installs it
+    table, gaps = mixed_table_and_gaps
+    args = _lookup_inputs(table, gaps)
+    out_np, codes_np, flags_np, left_np, bad_np = _table_lookup.lookup_numpy(*args)
+    out_nb, codes_nb, flags_nb, left_nb, bad_nb = _table_lookup.lookup_numba(*args)
+    np.testing.assert_array_equal(flags_nb, flags_np)
+    answered = flags_np[0]
+    assert 0 < left_np == left_nb < gaps.size and bad_np == bad_nb == 0
+    np.testing.assert_array_equal(codes_nb[:, answered], codes_np[:, answered])
+    scale = np.max(np.abs(out_np[:, answered]), axis=1, keepdims=True) + 1e-300
+    err = np.abs(out_nb[:, answered] - out_np[:, answered]) / scale
+    assert np.max(err) <= 1e-14
+
+
+@pytest.mark.parametrize("implementation", ["lookup_numpy", "lookup_numba"])
+def test_a_wheel_looked_up_alone_gets_the_numbers_it_gets_in_a_crowd(
+    mixed_table_and_gaps, implementation
+):
+    """Bit for bit: what makes a batch of copies equal its copies run alone."""
+    from terramech import _table_lookup
+
+    if not hasattr(_table_lookup, implementation):
+        pytest.skip("the compiled lookup is switched off (TERRAMECH_NUMBA=0)")
+    lookup = getattr(_table_lookup, implementation)
+    table, gaps = mixed_table_and_gaps
+    flat = gaps.ravel()
+    everything = lookup(*_lookup_inputs(table, gaps))
+    answered = np.flatnonzero(everything[2][0])
+    pick = answered[::37]
+    base = table._base(gaps.shape)[pick]
+    alone = lookup(flat[pick], base, table.log_gap0, table.step, table._columns,
+                   table._cells)  # fmt: skip
+    np.testing.assert_array_equal(alone[0], everything[0][:, pick])
+    np.testing.assert_array_equal(alone[1], everything[1][:, pick])
+
+
+def test_a_non_finite_gap_is_refused_by_both_lookups():
+    from terramech import _table_lookup
+
+    table = WheelTable.build(Tire(), Soil.michigan_sandy_loam(15.0), K1)
+    gaps = np.array([0.03, np.nan, 0.04])
+    for lookup in {_table_lookup.lookup_numpy, _table_lookup.lookup}:
+        assert lookup(*_lookup_inputs(table, gaps))[4] == 1
+    with pytest.raises(ValueError, match="gap must be finite; got nan"):
+        table.solve(gaps)
+
+
+def test_the_fused_coupling_step_equals_its_numpy_twin():
+    """Heights in, loads into xfrc_applied out: the compiled step and numpy."""
+    from terramech import _table_lookup
+
+    if os.environ.get("TERRAMECH_NUMBA") == "0":
+        pytest.skip("the compiled lookup is switched off (TERRAMECH_NUMBA=0)")
+    soil = Soil.michigan_sandy_loam(np.array([[15.0], [25.0], [5.0]]))
+    table = WheelTable.build(Tire(), soil, K1, max_gap=0.12)
+    rng = np.random.default_rng(11)
+    n, bodies, dofs = 3, np.array([2, 4, 6, 8]), np.array([1, 2, 3, 4])
+    xipos = rng.uniform(0.3, 0.6, (n, 10, 3))
+    qvel = rng.uniform(-1, 1, (n, 6))
+    h = rng.uniform(-0.05, 0.05, (n, 4))
+    radius = np.full(n, 0.5)
+    args = (xipos, bodies, qvel, dofs, h, radius, table._base((n, 4)),
+            table.log_gap0, table.step, table._columns, table._cells)  # fmt: skip
+    xfrc_np, xfrc_nb = np.zeros((n, 10, 6)), np.zeros((n, 10, 6))
+    z_np, out_np, codes_np, flags_np, *counts_np = _table_lookup.couple_numpy(
+        *args, xfrc_np
+    )
+    z_nb, out_nb, codes_nb, flags_nb, *counts_nb = _table_lookup.couple_numba(
+        *args, xfrc_nb
+    )
+    np.testing.assert_array_equal(z_nb, z_np)
+    assert counts_nb == counts_np
+    np.testing.assert_array_equal(flags_nb, flags_np)
+    answered = flags_np[0]
+    np.testing.assert_array_equal(codes_nb[:, answered], codes_np[:, answered])
+    np.testing.assert_allclose(out_nb[:, answered], out_np[:, answered], rtol=1e-14,
+                               atol=1e-300)  # fmt: skip
+    np.testing.assert_allclose(xfrc_nb, xfrc_np, rtol=1e-14, atol=0)
+    loads = xfrc_np[:, bodies, 2].ravel()
+    np.testing.assert_array_equal(loads[answered], out_np[0, answered])
+    # A slide velocity that is not finite stops the step before anything is written.
+    qvel[1, 3] = np.inf
+    for couple in (_table_lookup.couple_numpy, _table_lookup.couple_numba):
+        xfrc = np.zeros((n, 10, 6))
+        assert couple(*args, xfrc)[5] >= 1 and not xfrc.any()
+
+
+_FALLBACK_RUN = """
+import numpy as np
+from terramech import _table_lookup
+from terramech.batch import Copy, simulate_copies
+from terramech.car import Run, SoilGround, run_heightfield, simulate
+from terramech.terrain import Sinusoidal
+from terramech.vehicle import Vehicle
+v, run = Vehicle(), Run(speed=20.0, duration=0.3)
+hf = run_heightfield(Sinusoidal(), v, run)
+one = simulate(hf, vehicle=v, run=run)
+rk4 = simulate(hf, vehicle=v, run=Run(speed=20.0, duration=0.3, timestep=5e-3,
+                                      integrator="rk4"))
+both = simulate_copies([Copy(hf, v, SoilGround(), run)] * 2)
+np.save(__import__("sys").argv[1], np.concatenate(
+    [one.heave, rk4.heave, both.heave.ravel(), one.wheel.load.ravel()]))
+print(_table_lookup.IMPLEMENTATION)
+"""
+
+
+def test_without_numba_the_numpy_lookup_drives_the_same_car(tmp_path):
+    """The optional extra changes the speed, not the answers (to a few ulps).
+
+    Light cargo at 20 m/s meets both wheel models and the switch cells.
+    """
+    results = {}
+    for flag in ("0", "1"):
+        path = tmp_path / f"run{flag}.npy"
+        env = {**os.environ, "TERRAMECH_NUMBA": flag}
+        out = subprocess.run(
+            [sys.executable, "-c", _FALLBACK_RUN, str(path)], env=env,
+            capture_output=True, text=True, check=True, timeout=600,
+        )  # fmt: skip
+        results[out.stdout.split()[-1]] = np.load(path)
+    assert set(results) == {"numpy", "numba"}
+    np.testing.assert_allclose(
+        results["numba"], results["numpy"], rtol=1e-9, atol=1e-12
+    )
