@@ -29,6 +29,13 @@ vectorised call is not elementwise are handled here:
   on their own (only at such steps). The table method's rare direct
   fallbacks share that rule; the tests compare batches with loops on it.
 
+While every copy runs, a step with the tabulated soil is one call from
+MuJoCo's bound arrays to the tire loads in ``xfrc_applied``
+(``terramech.car._Wheels.couple``; compiled with the optional numba extra),
+and the recorded wheel states stay packed arrays, written into the results
+in blocks of 64 steps: per copy, the coupled step costs about 1.5 times
+MuJoCo's own (``benchmarks/run.py``).
+
 Two limits: copies of one batch share one wheel-table grid, which spans the
 largest tire radius among them, so with an uncertain ``tire.radius`` a
 batch agrees with its copies alone to the table's accuracy (1e-6 of the
@@ -429,14 +436,21 @@ def simulate_copies(
     loads = np.broadcast_to(vehicle_all.static_tire_loads(), (n, 4))
     gap0, warm = _rest_gaps(ground_all, loads, k1)
     scratch: dict[int, mujoco.MjData] = {}  # one MjData per distinct model
+    rests: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}  # equal inputs, one rest
     for i, c in enumerate(copies):
-        data = scratch.get(id(models[i]))
-        if data is None:
-            data = scratch[id(models[i])] = mujoco.MjData(models[i])
-        radius = float(c.ground.tire.radius)
-        _set_rest(models[i], data, names, c.vehicle, heights[0, i] + radius - gap0[i])
-        qpos[i] = data.qpos
-        qvel[i] = data.qvel
+        target = heights[0, i] + float(c.ground.tire.radius) - gap0[i]
+        try:
+            key = (id(models[i]), c.vehicle, target.tobytes())
+            hash(key)
+        except TypeError:  # a vehicle holding arrays
+            key = (i,)
+        if key not in rests:
+            data = scratch.get(id(models[i]))
+            if data is None:
+                data = scratch[id(models[i])] = mujoco.MjData(models[i])
+            _set_rest(models[i], data, names, c.vehicle, target)
+            rests[key] = (data.qpos.copy(), data.qvel.copy())
+        qpos[i], qvel[i] = rests[key]
     batch.forward(stage=_VEL)
     xipos = batch.bind("xipos")
     radius = np.broadcast_to(np.asarray(ground_all.tire.radius, float), (n, 1))

@@ -8,12 +8,19 @@ measured rules of ``shared/notes/MUJOCO.md``:
 1. ``mj_step1``: positions and velocities of the current state.
 2. The wheel-centre heights Z_i (the wheel bodies' centres of mass) and the
    terrain heights h_i under the wheels give the gaps ``h - (Z - R)``.
-3. One vectorised :func:`terramech.wheel.solve_gap` for every wheel,
-   warm-started from the last step (:func:`coupling_forces`).
+3. One vectorised wheel solve for every wheel (:func:`coupling_forces`):
+   by default from the response tabulated against the gap
+   (:mod:`terramech.wheel_table`), else :func:`terramech.wheel.solve_gap`
+   warm-started from the last step.
 4. The tire load W_i as a vertical world force at each wheel body's centre
    (``xfrc_applied``, no moment), and the MR damper's ``F_mr tanh(du/dt /
    v_mr)`` as an internal force on each suspension slide (``qfrc_applied``).
 5. ``mj_step2``.
+
+That is semi-implicit Euler, ``Run(integrator="euler")``, what batches of
+copies use. ``Run(integrator="rk4")`` runs MuJoCo's RK4 instead, with steps
+2-4 as MuJoCo's control callback at each of its four stages: fourth order,
+for single accurate runs (:func:`simulate` only).
 
 The car moves forward at a prescribed speed v without a degree of freedom for
 it: wheel i reads the terrain at ``x = x0 + v t + x_i, y = y_i`` (MODEL.md
@@ -29,7 +36,12 @@ match a batch bit for bit.
 :func:`coupling_forces` is the step hook: a plain function on arrays of shape
 (n_copies, 4), so that many model copies (``mujoco.batch.Batch`` stepped with
 ``stage=mjSTAGE_VEL``) can evaluate all their wheels in one call.
-:func:`simulate` drives one model with it and returns time series.
+:func:`simulate` drives one model with it and returns time series. The step
+loops here and in :mod:`terramech.batch` compute exactly what it computes,
+through a leaner path (``_Wheels``): with a tabulated soil one call reads
+the wheel heights from MuJoCo's arrays and writes the tire loads back
+(compiled with the optional numba extra, ``terramech._table_lookup``), and
+the wheel states stay packed arrays until the run is recorded.
 """
 
 from __future__ import annotations
@@ -673,6 +685,7 @@ def _set_rest(model, data, names: _Names, vehicle: Vehicle, wheel_height):
     z2, theta, phi, warp = rest_pose(vehicle, wheel_height)
     pose = np.array([z2, theta, phi])
     A = _corner_map(vehicle)
+    fit = np.linalg.pinv(A)  # least squares of the corners, (3, 4)
     f0 = vehicle.static_suspension_loads()
     k2, k3 = float(vehicle.spring_stiffness), float(vehicle.spring_cubic)
     data.qpos[:] = 0.0
@@ -691,7 +704,7 @@ def _set_rest(model, data, names: _Names, vehicle: Vehicle, wheel_height):
         error = wheel_height - data.xipos[names.wheel_bodies, 2]
         if np.max(np.abs(error)) <= 1e-14:  # converged (to 10 fm)
             break
-        correction, *_ = np.linalg.lstsq(A, error, rcond=None)
+        correction = fit @ error
         pose = pose + correction
         warp = warp + (error - A @ correction) / axis_z
     data.qpos[names.chassis_qpos] = pose

@@ -15,6 +15,10 @@ and cells whose stencil straddles a change of mode (rigid to flexible) or a
 point where the root find did not converge (a bottomed-out tire, a wheel sunk
 to its axle). The interpolation error is about 1e-7 of the load on the
 default grid (tested against the direct solve, which stays the reference).
+
+The per-step lookup lives in :mod:`terramech._table_lookup`: numpy, or a
+compiled loop when the optional numba extra is installed (the same
+arithmetic per wheel, a few times faster on the few wheels of a step).
 """
 
 from __future__ import annotations
@@ -40,8 +44,12 @@ from terramech.wheel import (
 
 __all__ = ["CELL_RTOL", "TABLE_POINTS", "WheelTable"]
 
-#: Default number of grid points in log(gap).
-TABLE_POINTS = 600
+#: Default number of grid points in log(gap): 1e-6 m to R/2 in steps of
+#: about 1 %. Halving the step (from 600 points) cut the direct solves of a
+#: heavy-cargo study on wet soils (cells near bottoming out fail their
+#: certification at coarser steps) enough to make it 2.4x faster; doubling
+#: it again gained nothing (benchmarks, 2026-12-13).
+TABLE_POINTS = 1200
 
 #: Smallest tabulated gap [m]; below it the direct solve answers.
 MIN_GAP = 1e-6
@@ -137,6 +145,14 @@ def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple[np.ndarray, np.ndar
     switch[p, c] = np.exp(hi)
     fits[p, c] = below & above
     return switch, fits
+
+
+@dataclass(frozen=True)
+class _Start:
+    """The two fields of a state that start the root finds (a warm start)."""
+
+    rigid_sinkage: np.ndarray
+    deflection: np.ndarray
 
 
 def _columns(obj, names: tuple[str, ...], shape: tuple[int, ...]) -> dict:
@@ -235,7 +251,9 @@ class WheelTable:
         ['RIGID', 'FLEXIBLE']
         """
         if int(points) < 8:
-            raise ValueError(f"points must be >= 8; got {points}. The default is 600.")
+            raise ValueError(
+                f"points must be >= 8; got {points}. The default is {TABLE_POINTS}."
+            )
         k1 = check_range(
             "tire_stiffness", tire_stiffness, 0.0, low_open=True, unit="N/m",
             fix="Give the radial tire stiffness k1 in N/m.",
@@ -290,13 +308,25 @@ class WheelTable:
         probes = (0.5 * (log_lo + log_sw), 0.5 * (log_sw + log_lo + step))
         every_cell = np.arange(good.size)
         for probe in probes:
-            check = solve_gap(np.exp(probe), sets_tire, sets_soil, k1_sets, rtol=tight)
-            exact = np.stack([getattr(check, f) for f in _FIELDS])  # (F, P, K - 1)
-            scale = np.moveaxis(_scales(np.moveaxis(exact, 0, -1), sets_tire), -1, 0)
             guess, guess_mode = in_cells(
                 flat_columns, cells, every_cell, ((probe - log_lo) / step).ravel(),
                 np.exp(probe).ravel(),
             )  # fmt: skip
+            # The interpolated sinkage and deflection start the root finds
+            # (a start changes where they stop within their tolerance only).
+            start = guess.reshape(len(_FIELDS), *good.shape)
+            warm = {
+                f: np.where(
+                    np.isfinite(start[_FIELDS.index(f)]), start[_FIELDS.index(f)], 0.0
+                )
+                for f in ("rigid_sinkage", "deflection")
+            }
+            check = solve_gap(
+                np.exp(probe), sets_tire, sets_soil, k1_sets, rtol=tight,
+                warm_start=_Start(**warm),
+            )  # fmt: skip
+            exact = np.stack([getattr(check, f) for f in _FIELDS])  # (F, P, K - 1)
+            scale = np.moveaxis(_scales(np.moveaxis(exact, 0, -1), sets_tire), -1, 0)
             exact, scale = exact.reshape(guess.shape), scale.reshape(guess.shape)
             error = np.abs(guess - exact) <= CELL_RTOL * scale
             fits = np.all(error, axis=0) & (
