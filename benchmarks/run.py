@@ -130,7 +130,7 @@ def bench_batch(n: int, duration: float, repeats: int) -> dict[str, float]:
         for c in loop_copies:
             simulate(c.heightfield, vehicle=c.vehicle, ground=ground, run=c.run)
 
-    t_loop = _median(loop, 1) / (short.n_steps * len(loop_copies))
+    t_loop = _median(loop, repeats) / (short.n_steps * len(loop_copies))
     return {
         "copies": n,
         "bare_step_us_per_copy": t_bare * 1e6,
@@ -230,7 +230,7 @@ def bench_ode(duration: float, repeats: int = 3) -> dict[str, object]:
     # What a study does: many runs in lock step (Euler). The time per run of
     # 64 copies of the same scenario, against the ODE at the Euler accuracy.
     copies = [Copy(hf, HEAVY, ground, base) for _ in range(64)]
-    t_batched = _median(lambda: simulate_copies(copies), 1) / len(copies)
+    t_batched = _median(lambda: simulate_copies(copies), repeats) / len(copies)
     best = max(by_integrator, key=lambda k: by_integrator[k]["mujoco_speedup_vs_ode"])
     return {
         "ode_duration_s": duration,
