@@ -235,7 +235,7 @@ def test_the_integrator_is_read_and_checked():
     s = parse_scenario('[run]\nintegrator = "rk4"\ntimestep = 0.005\n')
     assert s.run.integrator == "rk4" and s.run.timestep == 0.005
     assert parse_scenario("").run.integrator == "euler"
-    with pytest.raises(ScenarioError, match="run.integrator must be one of"):
+    with pytest.raises(ScenarioError, match=r"run\.integrator must be one of"):
         parse_scenario('[run]\nintegrator = "rk45"\n')
     study = """[run]
 integrator = "rk4"

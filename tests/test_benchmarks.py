@@ -1,0 +1,51 @@
+"""The speed benchmarks run, and report every figure under its stable key.
+
+Timings are not asserted (the machine is shared and noisy: see
+``benchmarks/run.py``); what is asserted is that each figure is measured
+and means what its name says.
+"""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+_PATH = Path(__file__).parents[1] / "benchmarks" / "run.py"
+_SPEC = importlib.util.spec_from_file_location("benchmarks_run", _PATH)
+run = importlib.util.module_from_spec(_SPEC)
+sys.modules["benchmarks_run"] = run
+_SPEC.loader.exec_module(run)
+
+
+def test_the_batch_figures_are_measured():
+    # Long enough that the extra steps outweigh the noise of the setup.
+    f = run.bench_batch(16, 0.2, 1)
+    for key in ("bare_step_us_per_copy", "coupled_step_us_per_copy",
+                "coupled_over_bare_step", "batched_speedup_vs_loop",
+                "coupled_setup_ms_per_copy", "coupled_run_over_bare_step"):  # fmt: skip
+        assert f[key] > 0, key
+    assert f["coupled_over_bare_step"] == pytest.approx(
+        f["coupled_step_us_per_copy"] / f["bare_step_us_per_copy"]
+    )
+
+
+def test_the_ode_comparison_is_at_equal_accuracy():
+    f = run.bench_ode(0.1, 1)
+    rows = f["mujoco_vs_ode_by_integrator"]
+    assert set(rows) == {"euler 1 ms", "rk4 5 ms"}
+    for row in rows.values():
+        # The ODE got the loosest tolerance at least as accurate as MuJoCo.
+        assert row["ode_error"] <= row["mujoco_error"]
+    # RK4 at 5 ms is the more accurate MuJoCo run (fourth order).
+    assert rows["rk4 5 ms"]["mujoco_error"] < rows["euler 1 ms"]["mujoco_error"]
+    assert f["mujoco_speedup_vs_ode"] == max(
+        r["mujoco_speedup_vs_ode"] for r in rows.values()
+    )
+    # The two models differ by more than either method's step error.
+    assert f["mujoco_vs_ode_model_difference"] > rows["rk4 5 ms"]["mujoco_error"]
+
+
+def test_the_machine_and_the_lookup_are_named():
+    m = run.machine()
+    assert m["cpus"] >= 1 and m["table_lookup"] in ("numba", "numpy")
