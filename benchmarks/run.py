@@ -31,7 +31,7 @@ hold, absolute times drift. The figures, under stable keys in the JSON:
    moisture, collocation (orders 2 to 6) against 500-run Monte Carlo
    (``benchmarks/bench_collocation.py``); ``study_wall_s_by_nodes``: a study's
    wall time for 16 to 1024 nodes; ``study_wall_s_by_workers``: in-process
-   against two local processes.
+   against two local processes; ``batch_threads_*``: MuJoCo's batch threads.
 6. ``peak_memory_per_node_mb``: resident memory per lock-step node.
 
 The machine's description is under ``machine``.
@@ -116,7 +116,9 @@ def bench_batch(n: int, duration: float, repeats: int) -> dict[str, float]:
             batch.step()
 
     t_bare = _median(bare, repeats) / (short.n_steps * n)
-    simulate_copies(copies_short[:1])  # build the wheel table once, outside the timing
+    # Once outside the timing: the wheel table and the compiled kernels for
+    # these array layouts.
+    simulate_copies(copies_short)
     t_short = _median(lambda: simulate_copies(copies_short), repeats)
     t_long = _median(lambda: simulate_copies(copies_long), repeats)
     extra = long.n_steps - short.n_steps
@@ -125,6 +127,8 @@ def bench_batch(n: int, duration: float, repeats: int) -> dict[str, float]:
     t_run = t_short / (short.n_steps * n)
     loop_copies = copies_short[: max(4, n // 8)]
     ground = SoilGround()
+    c = loop_copies[0]  # once outside the timing, as above
+    simulate(c.heightfield, vehicle=c.vehicle, ground=ground, run=c.run)
 
     def loop():
         for c in loop_copies:
@@ -271,6 +275,37 @@ def bench_wheels(n_vec: int, n_loop: int, repeats: int) -> dict[str, float]:
     }
 
 
+def bench_threads(n: int, duration: float, repeats: int) -> dict[str, object]:
+    """Figure 5c: MuJoCo's batch threads, bare and coupled (64 copies).
+
+    The batch runs MuJoCo on a C thread pool; the coupling between two
+    steps is one compiled call in this thread, so only MuJoCo's part of a
+    step is shared out.
+    """
+    run = Run(speed=20.0, duration=duration)
+    copies = _copies(n, run)
+    simulate_copies(copies)  # the table and the kernels, outside the timing
+    model = load_model(HEAVY, copies[0].heightfield)
+    model.opt.timestep = run.timestep
+    out: dict[str, dict[int, float]] = {"bare": {}, "coupled": {}}
+    for threads in sorted({1, min(2, os.cpu_count() or 1), os.cpu_count() or 1}):
+        batch = mujoco.batch.Batch(model, n, nthread=threads, persistent=True)
+        batch.forward()
+
+        def bare(batch=batch):
+            for _ in range(run.n_steps):
+                batch.step()
+
+        steps = run.n_steps * n
+        out["bare"][threads] = _median(bare, repeats) / steps * 1e6
+        coupled = _median(lambda t=threads: simulate_copies(copies, nthread=t), repeats)
+        out["coupled"][threads] = coupled / steps * 1e6
+    return {
+        "batch_threads_bare_us_per_copy": out["bare"],
+        "batch_threads_coupled_run_us_per_copy_step": out["coupled"],
+    }
+
+
 _STUDY = """[vehicle]
 cargo_mass = 2000
 [run]
@@ -411,7 +446,14 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
         print(f"   {n:5d} nodes  {t:8.1f} s  ({t / n * 1e3:7.1f} ms per node)")
     for name, t in figures["study_wall_s_by_workers"].items():
         print(f"   {figures['study_nodes_for_workers']} nodes on {name:<12} {t:8.1f} s")
-    print("   (2 vCPUs give about one core of throughput: workers cannot scale here)")
+    print("   (2 vCPUs: the processes' start-up is not repaid here)")
+    print("5c. MuJoCo's batch threads, 64 copies (bare step; coupled 1 s runs)")
+    figures.update(bench_threads(64, 0.2 if quick else 1.0, 1 if quick else 3))
+    for t, bare in figures["batch_threads_bare_us_per_copy"].items():
+        coupled = figures["batch_threads_coupled_run_us_per_copy_step"][t]
+        print(
+            f"   {t} thread(s): bare {bare:6.2f} us, coupled {coupled:6.2f} us per copy"
+        )
 
     print("6. peak memory per node")
     figures.update(bench_memory(8, 64 if quick else 256, 0.1 if quick else 0.5))

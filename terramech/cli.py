@@ -330,6 +330,7 @@ def _run_study(scenario, args, out=None) -> int:
         out,
         executor=getattr(args, "executor", None),
         chunk_size=getattr(args, "chunk_size", None),
+        threads=getattr(args, "threads", None) or 1,
         quiet=quiet,
         log=say,
     )
@@ -364,6 +365,8 @@ def _cmd_paper(args) -> int:
         sets=args.sets,
         executor=args.executor,
         log=None if args.quiet else print,
+        chunk_size=args.chunk_size,
+        threads=args.threads or 1,
     )
     return 0
 
@@ -470,6 +473,18 @@ def _chunk_size(text: str) -> int:
     return value
 
 
+def _threads(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(
+            f"must be an integer >= 1 (MuJoCo threads per batch); got {text!r}"
+        )
+    return value
+
+
 def _add_study_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--executor", default=None, metavar="NAME",
@@ -480,6 +495,11 @@ def _add_study_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--chunk-size", type=_chunk_size, default=None, metavar="N",
         help="nodes per lock-step batch and per checkpoint (default 64)",
+    )  # fmt: skip
+    p.add_argument(
+        "--threads", type=_threads, default=None, metavar="N",
+        help="MuJoCo threads per lock-step batch (default 1; the results do not "
+        "depend on it)",
     )  # fmt: skip
 
 

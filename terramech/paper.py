@@ -109,11 +109,16 @@ class Settings:
             :func:`terramech.executors.make_executor` (each study then starts
             and closes its own; :func:`run_paper` starts one for all).
         log: where progress lines go (None: nowhere).
+        chunk_size: nodes per lock-step batch (None: the default, 64).
+        threads: MuJoCo's batch threads per worker (the results do not
+            depend on it).
     """
 
     quick: bool = False
     executor: str | Executor | None = None
     log: Callable[[str], None] | None = None
+    chunk_size: int | None = None
+    threads: int = 1
 
     @property
     def duration(self) -> float:
@@ -178,7 +183,10 @@ def _study(source, name: str, settings: Settings, out: Path | None):
     """
     scenario = parse_scenario(source, name) if isinstance(source, str) else source
     folder = None if settings.quick or out is None else out / "runs" / name
-    result = run_study(scenario, folder, executor=settings.executor)
+    result = run_study(
+        scenario, folder, executor=settings.executor,
+        chunk_size=settings.chunk_size, threads=settings.threads,
+    )  # fmt: skip
     spec = scenario.uncertainty
     settings.say(
         f"  {name}: {spec.method}, {result.nodes.n_nodes} nodes, "
@@ -591,6 +599,8 @@ def run_paper(
     sets: str = "abcd",
     executor: str | None = None,
     log: Callable[[str], None] | None = None,
+    chunk_size: int | None = None,
+    threads: int = 1,
 ) -> list[dict]:
     """Run Sets A to D into a folder: figures and ``timings.csv``.
 
@@ -600,6 +610,8 @@ def run_paper(
         sets: which sets, e.g. ``"c"`` or ``"abcd"``.
         executor: where the nodes run (see :mod:`terramech.executors`).
         log: where progress lines go.
+        chunk_size: nodes per lock-step batch (default 64).
+        threads: MuJoCo's batch threads per worker (default 1).
 
     Returns:
         The timing rows.
@@ -615,7 +627,9 @@ def run_paper(
     start = time.perf_counter()
     rows = []
     with make_executor(executor) as ex:  # one cluster for every study
-        settings = Settings(quick=quick, executor=ex, log=log)
+        settings = Settings(
+            quick=quick, executor=ex, log=log, chunk_size=chunk_size, threads=threads
+        )
         for letter in "abcd":
             if letter in chosen:
                 rows.extend(SETS[letter](out, settings))

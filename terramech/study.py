@@ -169,6 +169,7 @@ def run_nodes(
     *,
     every: int | None = None,
     progress: Callable[[float], None] | None = None,
+    threads: int = 1,
 ) -> dict[str, np.ndarray]:
     """Run nodes of a scenario as one lock-step batch.
 
@@ -179,6 +180,7 @@ def run_nodes(
         every: steps between recorded samples (default: the study's
             ``output_interval``).
         progress: called with the fraction of steps done.
+        threads: MuJoCo's batch threads (the results do not depend on it).
 
     Returns:
         Per-node arrays by name, each (m, ...): the :data:`OUTPUTS`, travel,
@@ -187,7 +189,7 @@ def run_nodes(
     """
     every = _every(scenario) if every is None else every
     copies = node_copies(scenarios_at(scenario, values))
-    result = simulate_copies(copies, every=every, progress=progress)
+    result = simulate_copies(copies, every=every, progress=progress, nthread=threads)
     arrays = {
         "time": np.broadcast_to(result.time, (result.n_copies, result.time.size)),
         "travel": result.travel,
@@ -216,18 +218,23 @@ class ChunkJob:
             run), (m,).
         values: the nodes' ``{key path: value}``.
         every: steps between recorded samples.
+        threads: MuJoCo's batch threads in the worker.
     """
 
     scenario: Scenario
     node_ids: np.ndarray
     values: list[dict]
     every: int
+    threads: int = 1
 
 
 def run_chunk(job: ChunkJob, progress=None) -> dict[str, np.ndarray]:
     """Run one chunk (the function executors call); adds ``wall_time_s``."""
     start = time.perf_counter()
-    arrays = run_nodes(job.scenario, job.values, every=job.every, progress=progress)
+    arrays = run_nodes(
+        job.scenario, job.values, every=job.every, progress=progress,
+        threads=job.threads,
+    )  # fmt: skip
     m = len(job.values)
     arrays["wall_time_s"] = np.full(m, (time.perf_counter() - start) / m)
     return arrays
@@ -405,6 +412,7 @@ def run_study(
     *,
     executor: str | Executor | None = None,
     chunk_size: int | None = None,
+    threads: int = 1,
     quiet: bool = True,
     log: Callable[[str], None] | None = None,
 ) -> StudyResult:
@@ -419,6 +427,9 @@ def run_study(
         executor: a name for :func:`terramech.executors.make_executor`
             (default in-process) or an executor (not closed here).
         chunk_size: nodes per lock-step batch (default 64).
+        threads: MuJoCo's batch threads per worker (default 1): they share
+            out MuJoCo's part of each step (about half the step's time at
+            64 copies); the results are the same bit for bit.
         quiet: no progress bar (it is drawn only on a terminal anyway).
         log: called with one-line messages (resumed nodes, discarded
             checkpoints).
@@ -446,6 +457,11 @@ def run_study(
         raise ValueError(
             f"--chunk-size must be an integer >= 1; got {chunk_size!r}. Give the "
             "number of nodes per lock-step batch (default 64)."
+        )
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ValueError(
+            f"--threads must be an integer >= 1; got {threads!r}. Give MuJoCo's "
+            "threads per lock-step batch (at most the machine's cores)."
         )
     log = log or (lambda message: None)
     start = time.perf_counter()
@@ -479,6 +495,7 @@ def run_study(
             node_ids=np.array(g),
             values=[{} if i == NOMINAL_ID else nodes.values(i) for i in g],
             every=every,
+            threads=threads,
         )
         for g in groups
     ]

@@ -49,3 +49,11 @@ def test_the_ode_comparison_is_at_equal_accuracy():
 def test_the_machine_and_the_lookup_are_named():
     m = run.machine()
     assert m["cpus"] >= 1 and m["table_lookup"] in ("numba", "numpy")
+
+
+def test_the_thread_figures_are_measured():
+    f = run.bench_threads(4, 0.02, 1)
+    assert 1 in f["batch_threads_bare_us_per_copy"]
+    assert set(f["batch_threads_bare_us_per_copy"]) == set(
+        f["batch_threads_coupled_run_us_per_copy_step"]
+    )

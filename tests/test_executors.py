@@ -112,6 +112,13 @@ def test_local_processes_equal_in_process(scenario, in_process):
     _assert_same(result, in_process)
 
 
+def test_mujoco_threads_give_the_same_study(scenario, in_process):
+    """MuJoCo's batch threads step the copies; the numbers do not change."""
+    _assert_same(run_study(scenario, chunk_size=2, threads=2), in_process)
+    with pytest.raises(ValueError, match="--threads must be an integer >= 1"):
+        run_study(scenario, threads=0)
+
+
 def test_executor_names():
     assert isinstance(make_executor(None), InProcessExecutor)
     assert make_executor("processes:3").workers == 3
@@ -152,6 +159,11 @@ def test_bad_study_flags_exit_2(tmp_path, capsys):
             ]
         )
     assert info.value.code == 2
+    with pytest.raises(SystemExit) as info:
+        main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "o"),
+              "--threads", "none"])  # fmt: skip
+    assert info.value.code == 2
+    assert "--threads: must be an integer >= 1" in capsys.readouterr().err
     assert not (tmp_path / "o" / "results.nc").exists()
 
 
