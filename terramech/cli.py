@@ -492,6 +492,10 @@ def _add_study_options(p: argparse.ArgumentParser) -> None:
         "processes[:N] (local processes), dask (a local dask cluster) or "
         "dask://HOST:PORT (a running scheduler)",
     )  # fmt: skip
+    _add_batch_options(p)
+
+
+def _add_batch_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--chunk-size", type=_chunk_size, default=None, metavar="N",
         help="nodes per lock-step batch and per checkpoint (default 64)",
@@ -579,6 +583,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--executor", default=None, metavar="NAME",
         help="inprocess (default), processes[:N], dask or dask://HOST:PORT",
     )  # fmt: skip
+    _add_batch_options(p)
     p.add_argument("--quiet", action="store_true", help="print nothing on success")
     p.set_defaults(func=_cmd_paper)
 

@@ -52,7 +52,18 @@ def _check(out: Path) -> list[dict]:
 
 def test_terramech_paper_quick(tmp_path, capsys):
     out = tmp_path / "paper"
-    assert main(["paper", "--out", str(out), "--quick"]) == 0
+    # Two MuJoCo threads and small chunks: the same results, other plumbing.
+    argv = [
+        "paper",
+        "--out",
+        str(out),
+        "--quick",
+        "--threads",
+        "2",
+        "--chunk-size",
+        "8",
+    ]
+    assert main(argv) == 0
     assert "wrote" in capsys.readouterr().out
     rows = _check(out)
     assert len(rows) == 5 + 1 + 8 + 2
