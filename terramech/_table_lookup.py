@@ -11,9 +11,14 @@ Two implementations with the same arithmetic per element:
 - numpy (always there): a dozen array operations for all the wheels of a
   call; each costs a microsecond or two whatever the size, so a call of
   four wheels costs about as much as one of 256.
-- numba (the optional ``fast`` extra): one compiled loop, about 1 us plus
-  a few ns per wheel. It is used when numba imports, unless the environment
-  variable ``TERRAMECH_NUMBA`` is ``0``.
+- numba (the optional ``fast`` extra): one compiled loop, a few us per
+  call plus about 50 ns per wheel. It is used when numba imports, unless
+  the environment variable ``TERRAMECH_NUMBA`` is ``0`` (the kernels are
+  still defined then, for the tests that compare the two).
+
+:func:`couple` is one whole coupling step in one call: the wheel heights
+read from MuJoCo's ``xipos``, the gaps, the lookup, and the tire loads
+written into ``xfrc_applied``.
 
 Each wheel's result is a fixed sequence of operations on its own inputs, so
 it does not depend on the other wheels of the call: a copy of a batch gets
@@ -250,125 +255,126 @@ IMPLEMENTATION = "numpy"
 lookup = lookup_numpy
 couple = couple_numpy
 
-if os.environ.get("TERRAMECH_NUMBA", "1") != "0":
-    try:
-        import numba
-    except ImportError:  # the optional extra is not installed
-        numba = None
-    if numba is not None:
+try:
+    import numba
+except ImportError:  # the optional extra is not installed
+    numba = None
 
-        @numba.njit(cache=True, nogil=True, inline="always")
-        def _one(i, gi, b, log_gap0, step, K, columns, ints, floats, out, codes,
-                 flags):  # fmt: skip
-            """Wheel i of gap gi: 0 answered, 1 left to the direct solve, 2 NaN."""
-            F = columns.shape[0]
-            codes[1, i] = 0
-            flags[1, i] = True
-            if not math.isfinite(gi):
-                flags[0, i] = False
-                return 2
-            if not gi > 0.0:  # off the ground
-                for f in range(F):
-                    out[f, i] = 0.0
-                codes[0, i] = 0
-                flags[0, i] = True
-                return 0
-            pos = math.log(gi)
-            pos -= log_gap0
-            pos /= step
-            if not (pos >= 0.0 and pos < K - 1):
-                flags[0, i] = False
-                return 1
-            c = int(pos)
-            cell = b + c
-            if not ints[3, cell]:  # not certified
-                flags[0, i] = False
-                return 1
-            fr = pos - c
-            s0, t, md = ints[0, cell], fr + floats[0, cell], ints[1, cell]
-            if gi >= floats[1, cell]:  # above the switch
-                s0, t, md = s0 + 4, fr - 1.0, ints[2, cell]
-            bb, cc, d = t - 1.0, t - 2.0, t - 3.0
-            bc, ad = bb * cc, t * d
-            w0 = bc * d * (-1.0 / 6.0)
-            w1 = ad * cc * 0.5
-            w2 = ad * bb * -0.5
-            w3 = bc * t * (1.0 / 6.0)
+if numba is not None:
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _one(i, gi, b, log_gap0, step, K, columns, ints, floats, out, codes,
+             flags):  # fmt: skip
+        """Wheel i of gap gi: 0 answered, 1 left to the direct solve, 2 NaN."""
+        F = columns.shape[0]
+        codes[1, i] = 0
+        flags[1, i] = True
+        if not math.isfinite(gi):
+            flags[0, i] = False
+            return 2
+        if not gi > 0.0:  # off the ground
             for f in range(F):
-                v = columns[f, s0] * w0
-                v += columns[f, s0 + 1] * w1
-                v += columns[f, s0 + 2] * w2
-                v += columns[f, s0 + 3] * w3
-                out[f, i] = v
-            codes[0, i] = md
+                out[f, i] = 0.0
+            codes[0, i] = 0
             flags[0, i] = True
             return 0
+        pos = math.log(gi)
+        pos -= log_gap0
+        pos /= step
+        if not (pos >= 0.0 and pos < K - 1):
+            flags[0, i] = False
+            return 1
+        c = int(pos)
+        cell = b + c
+        if not ints[3, cell]:  # not certified
+            flags[0, i] = False
+            return 1
+        fr = pos - c
+        s0, t, md = ints[0, cell], fr + floats[0, cell], ints[1, cell]
+        if gi >= floats[1, cell]:  # above the switch
+            s0, t, md = s0 + 4, fr - 1.0, ints[2, cell]
+        bb, cc, d = t - 1.0, t - 2.0, t - 3.0
+        bc, ad = bb * cc, t * d
+        w0 = bc * d * (-1.0 / 6.0)
+        w1 = ad * cc * 0.5
+        w2 = ad * bb * -0.5
+        w3 = bc * t * (1.0 / 6.0)
+        for f in range(F):
+            v = columns[f, s0] * w0
+            v += columns[f, s0 + 1] * w1
+            v += columns[f, s0 + 2] * w2
+            v += columns[f, s0 + 3] * w3
+            out[f, i] = v
+        codes[0, i] = md
+        flags[0, i] = True
+        return 0
 
-        @numba.njit(cache=True, nogil=True)
-        def _kernel(g, base, log_gap0, step, K, columns, ints, floats, out, codes,
-                    flags):  # fmt: skip
-            n_left = n_nonfinite = 0
-            for i in range(g.size):
-                r = _one(i, g[i], base[i], log_gap0, step, K, columns, ints, floats,
-                         out, codes, flags)  # fmt: skip
+    @numba.njit(cache=True, nogil=True)
+    def _kernel(g, base, log_gap0, step, K, columns, ints, floats, out, codes,
+                flags):  # fmt: skip
+        n_left = n_nonfinite = 0
+        for i in range(g.size):
+            r = _one(i, g[i], base[i], log_gap0, step, K, columns, ints, floats,
+                     out, codes, flags)  # fmt: skip
+            n_left += r != 0
+            n_nonfinite += r == 2
+        return n_left, n_nonfinite
+
+    @numba.njit(cache=True, nogil=True)
+    def _couple_kernel(xipos, bodies, qvel, dofs, h, radius, base, log_gap0,
+                       step, K, columns, ints, floats, xfrc, z, out, codes,
+                       flags):  # fmt: skip
+        n = h.shape[0]
+        for c in range(n):
+            for w in range(4):
+                if not math.isfinite(qvel[c, dofs[w]]):
+                    return n * 4, 1
+        n_left = n_nonfinite = 0
+        for c in range(n):
+            for w in range(4):
+                i = 4 * c + w
+                zi = xipos[c, bodies[w], 2]
+                z[c, w] = zi
+                gi = h[c, w] - (zi - radius[c])
+                r = _one(i, gi, base[i], log_gap0, step, K, columns, ints,
+                         floats, out, codes, flags)  # fmt: skip
                 n_left += r != 0
                 n_nonfinite += r == 2
-            return n_left, n_nonfinite
+                if r == 0:
+                    xfrc[c, bodies[w], 2] = out[0, i]
+        return n_left, n_nonfinite
 
-        @numba.njit(cache=True, nogil=True)
-        def _couple_kernel(xipos, bodies, qvel, dofs, h, radius, base, log_gap0,
-                           step, K, columns, ints, floats, xfrc, z, out, codes,
-                           flags):  # fmt: skip
-            n = h.shape[0]
-            for c in range(n):
-                for w in range(4):
-                    if not math.isfinite(qvel[c, dofs[w]]):
-                        return n * 4, 1
-            n_left = n_nonfinite = 0
-            for c in range(n):
-                for w in range(4):
-                    i = 4 * c + w
-                    zi = xipos[c, bodies[w], 2]
-                    z[c, w] = zi
-                    gi = h[c, w] - (zi - radius[c])
-                    r = _one(i, gi, base[i], log_gap0, step, K, columns, ints,
-                             floats, out, codes, flags)  # fmt: skip
-                    n_left += r != 0
-                    n_nonfinite += r == 2
-                    if r == 0:
-                        xfrc[c, bodies[w], 2] = out[0, i]
-            return n_left, n_nonfinite
+    def lookup_numba(g, base, log_gap0, step, columns, cells):
+        """:func:`lookup_numpy`, compiled."""
+        m = g.size
+        out = np.empty((columns.shape[0], m))
+        codes = np.empty((2, m), dtype=np.int8)
+        flags = np.empty((2, m), dtype=bool)
+        n_left, n_nonfinite = _kernel(
+            g, base, log_gap0, step, cells.n_points, columns, cells.ints,
+            cells.floats, out, codes, flags,
+        )  # fmt: skip
+        return out, codes, flags, n_left, n_nonfinite
 
-        def lookup_numba(g, base, log_gap0, step, columns, cells):
-            """:func:`lookup_numpy`, compiled."""
-            m = g.size
-            out = np.empty((columns.shape[0], m))
-            codes = np.empty((2, m), dtype=np.int8)
-            flags = np.empty((2, m), dtype=bool)
-            n_left, n_nonfinite = _kernel(
-                g, base, log_gap0, step, cells.n_points, columns, cells.ints,
-                cells.floats, out, codes, flags,
-            )  # fmt: skip
-            return out, codes, flags, n_left, n_nonfinite
+    def couple_numba(xipos, bodies, qvel, dofs, h, radius, base, log_gap0, step,
+                     columns, cells, xfrc):  # fmt: skip
+        """:func:`couple_numpy`, compiled: one call for the whole step."""
+        n = h.shape[0]
+        m = 4 * n
+        z = np.empty((n, 4))
+        out = np.empty((columns.shape[0], m))
+        codes = np.empty((2, m), dtype=np.int8)
+        flags = np.zeros((2, m), dtype=bool)
+        n_left, n_nonfinite = _couple_kernel(
+            xipos, bodies, qvel, dofs, h, radius, base, log_gap0, step,
+            cells.n_points, columns, cells.ints, cells.floats, xfrc, z, out,
+            codes, flags,
+        )  # fmt: skip
+        if n_nonfinite:  # the numpy twin says which (and gives z)
+            z = xipos[:, bodies, 2]
+        return z, out, codes, flags, n_left, n_nonfinite
 
-        def couple_numba(xipos, bodies, qvel, dofs, h, radius, base, log_gap0, step,
-                         columns, cells, xfrc):  # fmt: skip
-            """:func:`couple_numpy`, compiled: one call for the whole step."""
-            n = h.shape[0]
-            m = 4 * n
-            z = np.empty((n, 4))
-            out = np.empty((columns.shape[0], m))
-            codes = np.empty((2, m), dtype=np.int8)
-            flags = np.zeros((2, m), dtype=bool)
-            n_left, n_nonfinite = _couple_kernel(
-                xipos, bodies, qvel, dofs, h, radius, base, log_gap0, step,
-                cells.n_points, columns, cells.ints, cells.floats, xfrc, z, out,
-                codes, flags,
-            )  # fmt: skip
-            if n_nonfinite:  # the numpy twin says which (and gives z)
-                z = xipos[:, bodies, 2]
-            return z, out, codes, flags, n_left, n_nonfinite
-
+    if os.environ.get("TERRAMECH_NUMBA", "1") != "0":  # the default with numba
         IMPLEMENTATION = "numba"
         lookup = lookup_numba
         couple = couple_numba

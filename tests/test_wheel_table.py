@@ -164,9 +164,9 @@ def test_compiled_lookup_agrees_with_numpy(mixed_table_and_gaps):
     """
     from terramech import _table_lookup
 
-    if os.environ.get("TERRAMECH_NUMBA") == "0":
-        pytest.skip("the compiled lookup is switched off (TERRAMECH_NUMBA=0)")
-    assert _table_lookup.IMPLEMENTATION == "numba"  # the test set-up installs it
+    # The test set-up installs numba; its kernels exist even when
+    # TERRAMECH_NUMBA=0 makes the package use numpy.
+    assert _table_lookup.numba is not None
     table, gaps = mixed_table_and_gaps
     args = _lookup_inputs(table, gaps)
     out_np, codes_np, flags_np, left_np, bad_np = _table_lookup.lookup_numpy(*args)
@@ -187,8 +187,6 @@ def test_a_wheel_looked_up_alone_gets_the_numbers_it_gets_in_a_crowd(
     """Bit for bit: what makes a batch of copies equal its copies run alone."""
     from terramech import _table_lookup
 
-    if not hasattr(_table_lookup, implementation):
-        pytest.skip("the compiled lookup is switched off (TERRAMECH_NUMBA=0)")
     lookup = getattr(_table_lookup, implementation)
     table, gaps = mixed_table_and_gaps
     flat = gaps.ravel()
@@ -207,7 +205,7 @@ def test_a_non_finite_gap_is_refused_by_both_lookups():
 
     table = WheelTable.build(Tire(), Soil.michigan_sandy_loam(15.0), K1)
     gaps = np.array([0.03, np.nan, 0.04])
-    for lookup in {_table_lookup.lookup_numpy, _table_lookup.lookup}:
+    for lookup in (_table_lookup.lookup_numpy, _table_lookup.lookup_numba):
         assert lookup(*_lookup_inputs(table, gaps))[4] == 1
     with pytest.raises(ValueError, match="gap must be finite; got nan"):
         table.solve(gaps)
@@ -217,8 +215,6 @@ def test_the_fused_coupling_step_equals_its_numpy_twin():
     """Heights in, loads into xfrc_applied out: the compiled step and numpy."""
     from terramech import _table_lookup
 
-    if os.environ.get("TERRAMECH_NUMBA") == "0":
-        pytest.skip("the compiled lookup is switched off (TERRAMECH_NUMBA=0)")
     soil = Soil.michigan_sandy_loam(np.array([[15.0], [25.0], [5.0]]))
     table = WheelTable.build(Tire(), soil, K1, max_gap=0.12)
     rng = np.random.default_rng(11)
