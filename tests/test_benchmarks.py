@@ -20,7 +20,7 @@ _SPEC.loader.exec_module(run)
 
 def test_the_batch_figures_are_measured():
     # Long enough that the extra steps outweigh the noise of the setup.
-    f = run.bench_batch(16, 0.2, 1)
+    f = run.bench_batch(32, 0.3, 1)
     for key in ("bare_step_us_per_copy", "coupled_step_us_per_copy",
                 "coupled_over_bare_step", "batched_speedup_vs_loop",
                 "coupled_setup_ms_per_copy", "coupled_run_over_bare_step"):  # fmt: skip
