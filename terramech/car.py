@@ -544,16 +544,21 @@ class _Wheels:
         slide = -self.vehicle.mr_force(rate) if self.mr else None
         if self.table is not None:
             values, codes, flags, n_left, _ = self.table.lookup(gap)
-            if n_left:
-                self.table.complete(gap, values, codes, flags, self.warm())
-            converged = flags[1]
-            sound = not n_left or bool(converged.all())
-        else:
-            state = self.ground.solve(gap, self.k1, self.warm())
-            values, codes, converged = pack_state(state)
-            sound = bool(converged.all()) and bool(np.isfinite(values[0].sum()))
+            converged, sound = self._keep(gap, values, codes, flags, n_left)
+            return values, codes, converged, slide, sound
+        state = self.ground.solve(gap, self.k1, self.warm())
+        values, codes, converged = pack_state(state)
+        sound = bool(converged.all()) and bool(np.isfinite(values[0].sum()))
         self._last, self._warm = (values, codes, converged), None
         return values, codes, converged, slide, sound
+
+    def _keep(self, gap, values, codes, flags, n_left):
+        """The direct solves the table left, and the answer kept as the warm start."""
+        if n_left:
+            self.table.complete(gap, values, codes, flags, self.warm())
+        converged = flags[1]
+        self._last, self._warm = (values, codes, converged), None
+        return converged, not n_left or bool(converged.all())
 
     def couple(self, xipos, qvel, h, xfrc, names: _Names):
         """One coupling step straight from MuJoCo's arrays (tabulated soil only).
@@ -595,15 +600,11 @@ class _Wheels:
             codes.reshape(2, *shape),
             flags.reshape(2, *shape),
         )
-        if n_left:
-            gap = h - (z - self.radius)
-            table.complete(gap, values, codes, flags, self.warm())
+        gap = h - (z - self.radius) if n_left else None
+        converged, sound = self._keep(gap, values, codes, flags, n_left)
+        if n_left:  # the direct answers' loads too
             xfrc[:, names.wheel_bodies, 2] = values[0]
-        converged = flags[1]
-        sound = not n_left or bool(converged.all())
-        self._last, self._warm = (values, codes, converged), None
-        rate = qvel[:, names.slide_dofs] if self.mr else None
-        slide = -self.vehicle.mr_force(rate) if self.mr else None
+        slide = -self.vehicle.mr_force(qvel[:, names.slide_dofs]) if self.mr else None
         return z, values, codes, converged, slide, sound
 
     def coupling(self, h, z, rate) -> Coupling:
@@ -1032,47 +1033,31 @@ class _Hook:
     def __call__(self, data, h: np.ndarray, record: bool) -> str | None:
         """Apply the forces for terrain heights h (4,); a message if it fails."""
         names = self.names
-        fast = self.wheels.couple(self.xipos, self.qvel, h[None, :], self.xfrc1, names)
-        if fast is not None:
-            z, values, codes, converged, slide, sound = fast
-            if not sound:
-                h = h[None, :]
-                rate = self.qvel[:, names.slide_dofs]
-                message = _failure(
-                    self.wheels.coupling(h, z, rate), z, float(data.time)
-                )
-                if message is not None:
-                    return message
-            if slide is not None:
-                self.qfrc[names.slide_dofs] = slide[0]
-            if record:
-                q = self.qpos
-                self.recorder.add(
-                    q[names.chassis_qpos], z[0], q[names.slide_qpos], h, values, codes,
-                    converged,
-                )  # fmt: skip
-            return None
-        z = data.xipos[names.wheel_bodies, 2][None, :]
-        rate = data.qvel[names.slide_dofs][None, :]
-        if not np.isfinite(z.sum() + rate.sum()):  # the solve refuses such gaps
-            return (
-                f"at t = {data.time:.6g} s the state is not finite. Check the time "
-                "step and the vehicle parameters."
-            )
         h = h[None, :]
-        values, codes, converged, slide, sound = self.wheels.solve(h, z, rate)
+        answer = self.wheels.couple(self.xipos, self.qvel, h, self.xfrc1, names)
+        if answer is None:  # no table, or a state that is not finite
+            z = self.xipos[:, names.wheel_bodies, 2]
+            rate = self.qvel[:, names.slide_dofs]
+            if not np.isfinite(z.sum() + rate.sum()):  # the solve refuses such gaps
+                return (
+                    f"at t = {data.time:.6g} s the state is not finite. Check the "
+                    "time step and the vehicle parameters."
+                )
+            answer = (z, *self.wheels.solve(h, z, rate))
+            self.xfrc[names.wheel_bodies, 2] = answer[1][0, 0]  # the tire loads
+        z, values, codes, converged, slide, sound = answer
         if not sound:
-            coupling = self.wheels.coupling(h, z, rate)
-            message = _failure(coupling, z, float(data.time))
+            rate = self.qvel[:, names.slide_dofs]
+            message = _failure(self.wheels.coupling(h, z, rate), z, float(data.time))
             if message is not None:
                 return message
-        self.xfrc[names.wheel_bodies, 2] = values[0, 0]
         if slide is not None:
             self.qfrc[names.slide_dofs] = slide[0]
         if record:
+            q = self.qpos
             self.recorder.add(
-                data.qpos[names.chassis_qpos], z[0], data.qpos[names.slide_qpos], h[0],
-                values, codes, converged,
+                q[names.chassis_qpos], z[0], q[names.slide_qpos], h[0], values, codes,
+                converged,
             )  # fmt: skip
         return None
 
