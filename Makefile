@@ -7,7 +7,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint install clean
+.PHONY: demo test test-fast lint install clean
 
 # Debian packages for offscreen rendering (EGL on Mesa; OSMesa as fall-back)
 # and a virtual display (Xvfb) for the interactive viewer's test.
@@ -48,6 +48,11 @@ lint: $(STAMP)
 
 test: lint
 	$(BIN)/python -m pytest -q
+
+# The edit loop: everything but the slow physics runs, OpenGL and the tests
+# that start processes (under a minute on 2 cores).
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "not slow and not gl and not subprocess"
 
 clean:
 	rm -rf $(VENV) build demo *.egg-info

@@ -6,7 +6,7 @@ For a run of Set C heavy cargo at 20 m/s (5 s; 1 s with ``--quick``):
 
 1. a bare ``mj_step`` loop of the same compiled model (springs and dampers
    only, no soil, no Python forces) against the coupled step
-   (``terramech.car.simulate``: mj_step1, four wheels solved, forces,
+   (``terramech.vehicle.simulate.simulate``: mj_step1, four wheels solved, forces,
    mj_step2): ``coupled_over_bare_step``, with the wheels from the table
    (the default) and from the direct root finds (``table_speedup_vs_direct``);
 2. the MuJoCo run against the hand-coded ODE (``solve_ivp`` RK45, rtol 1e-6)
@@ -26,11 +26,12 @@ import time
 
 import mujoco
 
-from terramech.car import load_model, run_heightfield, simulate
-from terramech.compare import dof_errors
-from terramech.ode import simulate_ode
-from terramech.runner import ground_of
-from terramech.scenario import load_scenario
+from terramech.scenario import ground_of, load_scenario
+from terramech.study.compare import dof_errors
+from terramech.vehicle.model import load_model
+from terramech.vehicle.ode import simulate_ode
+from terramech.vehicle.run import run_heightfield
+from terramech.vehicle.simulate import simulate
 
 
 def main(argv: list[str] | None = None) -> dict[str, float]:

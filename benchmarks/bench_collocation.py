@@ -15,7 +15,7 @@ with ``--quick``), all in this process (the in-process executor):
    same way: ``batched_speedup_64``.
 
 The paper's figures for this case are 36 h of Monte Carlo against 20 min
-of collocation (MODEL.md section 9). Times measured in one run; the machine
+of collocation (docs/model.md §9). Times measured in one run; the machine
 is shared and noisy, and 2 vCPUs give about one core of throughput, so no
 process or thread scaling is measured here.
 """
@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from terramech.scenario import parse_scenario
-from terramech.study import run_study
+from terramech.study.runner import run_study
 
 PAPER_MC_S = 36 * 3600.0
 PAPER_PC_S = 20 * 60.0

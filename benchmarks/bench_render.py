@@ -5,7 +5,7 @@ Run: ``.venv/bin/python benchmarks/bench_render.py [--quick] [--results FILE]
 
 Renders frames of a recorded run (by default Set C light cargo at 20 m/s,
 5 s, simulated first: its heightfield is 133 x 2153 points; ``--quick``
-simulates 1 s) with :class:`terramech.render.Renderer` and reports frames
+simulates 1 s) with :class:`terramech.viz.render.Renderer` and reports frames
 per second for:
 
 1. ``fast``: the default quality, shadows off, no multisampling, the terrain
@@ -29,11 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-from terramech.render import Renderer, render_file
-from terramech.replay import load_recording
-from terramech.results import to_dataset
-from terramech.runner import run_scenario
 from terramech.scenario import load_scenario, parse_scenario
+from terramech.study.datasets import to_dataset
+from terramech.study.single import run_scenario
+from terramech.viz.recording import load_recording
+from terramech.viz.render import Renderer, render_file
 
 WIDTH, HEIGHT = 640, 480
 

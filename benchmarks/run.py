@@ -8,13 +8,13 @@ hold, absolute times drift. The figures, under stable keys in the JSON:
 
 1. ``coupled_over_bare_step``: 64 copies of the car stepped by
    ``mujoco.batch`` with springs only (no soil, no Python per step) against
-   the same 64 copies with the soil coupling (``terramech.batch``), per
+   the same 64 copies with the soil coupling (``terramech.vehicle.batch``), per
    step (the marginal cost: a run of twice the length less the run); goal
    <= 2. The one-time setup of a run is ``coupled_setup_ms_per_copy``, and
    ``coupled_run_over_bare_step`` counts it in for a 1 s run.
 2. ``batched_speedup_vs_loop``: 64 nodes in lock step against the same 64
-   run one copy at a time with ``terramech.car.simulate`` (whole runs);
-   goal >= 10.
+   run one copy at a time with ``terramech.vehicle.simulate.simulate``
+   (whole runs); goal >= 10.
 3. ``mujoco_speedup_vs_ode``: one MuJoCo run against the scipy ODE of the
    same scenario at equal accuracy: each method's error against its own
    converged run, the ODE at the loosest tolerance that is at least as
@@ -53,14 +53,18 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from terramech import Soil, Tire, _table_lookup, solve_gap
-from terramech.batch import Copy, simulate_copies
-from terramech.car import Run, SoilGround, load_model, run_heightfield, simulate
-from terramech.compare import dof_errors
-from terramech.ode import simulate_ode
-from terramech.terrain import Sinusoidal
-from terramech.vehicle import Vehicle
-from terramech.wheel_table import WheelTable
+from terramech import Soil, Tire, solve_gap
+from terramech.study.compare import dof_errors
+from terramech.vehicle.batch import Copy, simulate_copies
+from terramech.vehicle.model import load_model
+from terramech.vehicle.ode import simulate_ode
+from terramech.vehicle.params import Vehicle
+from terramech.vehicle.run import Run, run_heightfield
+from terramech.vehicle.simulate import simulate
+from terramech.vehicle.terrain import Sinusoidal
+from terramech.wheel import lookup
+from terramech.wheel.ground import SoilGround
+from terramech.wheel.table import WheelTable
 
 HEAVY = Vehicle(cargo_mass=2000.0)
 
@@ -83,7 +87,7 @@ def machine() -> dict[str, object]:
         "python": platform.python_version(),
         "numpy": np.__version__,
         "mujoco": mujoco.__version__,
-        "table_lookup": _table_lookup.IMPLEMENTATION,
+        "table_lookup": lookup.IMPLEMENTATION,
     }
 
 
@@ -263,9 +267,8 @@ def bench_wheels(n_vec: int, n_loop: int, repeats: int) -> dict[str, float]:
     t_loop = _median(loop, repeats) / n_loop
     table = WheelTable.build(tire, soil, k1)
     t_table = _median(lambda: table.solve(gaps), repeats) / n_vec
-    base = table._base(gaps.shape)
-    args = (gaps, base, table.log_gap0, table.step, table._columns, table._cells)
-    t_numpy = _median(lambda: _table_lookup.lookup_numpy(*args), repeats) / n_vec
+    args = (gaps, *table.kernel(gaps.shape))
+    t_numpy = _median(lambda: lookup.lookup_numpy(*args), repeats) / n_vec
     return {
         "table_evals_per_s_numpy": 1 / t_numpy,
         "wheel_evals_per_s_vectorised": 1 / t_vec,
@@ -326,7 +329,7 @@ high = 30.0
 def bench_scaling(counts: tuple[int, ...], duration: float) -> dict[str, object]:
     """Figure 5b: study wall time against node count and against workers."""
     from terramech.scenario import parse_scenario
-    from terramech.study import run_study
+    from terramech.study.runner import run_study
 
     def wall(samples: int, **kw) -> float:
         scenario = parse_scenario(_STUDY.format(duration=duration, samples=samples))
@@ -351,10 +354,11 @@ def bench_scaling(counts: tuple[int, ...], duration: float) -> dict[str, object]
 
 _MEMORY_PROBE = """
 import sys
-from terramech.car import Run, SoilGround, run_heightfield
-from terramech.batch import Copy, simulate_copies
-from terramech.terrain import Sinusoidal
-from terramech.vehicle import Vehicle
+from terramech.vehicle.batch import Copy, simulate_copies
+from terramech.vehicle.params import Vehicle
+from terramech.vehicle.run import Run, run_heightfield
+from terramech.vehicle.terrain import Sinusoidal
+from terramech.wheel.ground import SoilGround
 n, duration = int(sys.argv[1]), float(sys.argv[2])
 v, run = Vehicle(cargo_mass=2000.0), Run(speed=20.0, duration=duration)
 hf = run_heightfield(Sinusoidal(), v, run)
@@ -426,7 +430,7 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     figures.update(bench_wheels(2000 if quick else 10_000, 40 if quick else 200, 3))
     for key in ("wheel_evals_per_s_vectorised", "wheel_evals_per_s_scalar"):
         _show(figures, key)
-    _show(figures, "table_evals_per_s", f"({_table_lookup.IMPLEMENTATION})")
+    _show(figures, "table_evals_per_s", f"({lookup.IMPLEMENTATION})")
     _show(figures, "table_evals_per_s_numpy")
     _show(figures, "vectorised_speedup")
 

@@ -1,4 +1,4 @@
-"""Li & Sandu (2007) Set A: see terramech.paper.set_a and MODEL.md section 9.
+"""Li & Sandu (2007) Set A: see terramech.paper.set_a and docs/model.md §9.
 
 Run::
 

@@ -1,4 +1,4 @@
-"""Li & Sandu (2007) Set B: see terramech.paper.set_b and MODEL.md section 9.
+"""Li & Sandu (2007) Set B: see terramech.paper.set_b and docs/model.md §9.
 
 Run::
 

@@ -1,4 +1,4 @@
-"""Li & Sandu (2007) Set C: see terramech.paper.set_c and MODEL.md section 9.
+"""Li & Sandu (2007) Set C: see terramech.paper.set_c and docs/model.md §9.
 
 Run::
 

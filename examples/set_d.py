@@ -1,4 +1,4 @@
-"""Li & Sandu (2007) Set D: see terramech.paper.set_d and MODEL.md section 9.
+"""Li & Sandu (2007) Set D: see terramech.paper.set_d and docs/model.md §9.
 
 Run::
 

@@ -1,5 +1,5 @@
 <!--
-  The 7-DOF full car of Li & Sandu (2007), MODEL.md section 2, as a MuJoCo tree.
+  The 7-DOF full car of Li & Sandu (2007), docs/model.md §2, as a MuJoCo tree.
 
   Degrees of freedom (and nothing else): heave, pitch, roll of the sprung mass
   at its centre of mass, and the vertical travel of the four unsprung masses
@@ -7,15 +7,15 @@
   number comes from, and how the preload, the MR damper and the forward motion
   map onto MuJoCo.
 
-  Numbers are the defaults of MODEL.md section 8 (light cargo); the function
-  terramech.vehicle.apply_vehicle rewrites them, by name, for any Vehicle.
+  Numbers are the defaults of docs/model.md §8 (light cargo); the function
+  terramech.vehicle.model.apply_vehicle rewrites them, by name, for any Vehicle.
   There are no MuJoCo contacts: the tire force comes from the wheel-soil model
-  in Python (terramech.car) as a vertical world force on each wheel body.
+  in Python (terramech.vehicle.coupling) as a vertical world force on each wheel body.
 -->
 <mujoco model="terramech_car">
   <compiler angle="radian" autolimits="true" inertiafromgeom="false"/>
 
-  <!-- 1 ms step (MODEL.md section 8). No contacts at all: the heightfield
+  <!-- 1 ms step (docs/model.md §8). No contacts at all: the heightfield
        is drawn, not collided with. Euler integrates the joint damping
        implicitly; mj_step1 / mj_step2 need a non-RK4 integrator. -->
   <option timestep="0.001" gravity="0 0 -9.81" integrator="Euler">
@@ -43,7 +43,7 @@
         <geom type="box" size="0.02 0.12 0.06" material="lamp"/>
       </default>
       <default class="tire">
-        <!-- R = 0.5 m, width b = 0.15 m (MODEL.md sections 3 and 8); drawn
+        <!-- R = 0.5 m, width b = 0.15 m (docs/model.md §3 and §8); drawn
              only: the wheel-soil model takes R and b from terramech.Tire. -->
         <geom type="cylinder" size="0.5 0.075" zaxis="0 1 0" material="rubber"/>
       </default>
@@ -93,7 +93,7 @@
          mocap body (no degree of freedom): the physics runs in the car's own
          frame with the carrier at the origin, the wheels reading the terrain
          at x0 + v t + x_i; a replay or a viewer sets its x to x0 + v t
-         (terramech.car.place_car). A translation changes no dynamics. -->
+         (terramech.vehicle.model.place_car). A translation changes no dynamics. -->
     <body name="carrier" mocap="true">
       <!-- The sprung mass. Its origin is the centre of mass; with the joint
            refs below, qpos(heave) is the absolute height z2 of the centre of
@@ -101,10 +101,10 @@
       <body name="chassis" pos="0 0 0.5" childclass="car">
         <joint name="heave" class="chassis_dof" type="slide" axis="0 0 1" ref="0.5"/>
         <!-- Pitch about +y: positive is nose down. Roll about +x: positive is
-             left side up (MODEL.md section 1). -->
+             left side up (docs/model.md §1). -->
         <joint name="pitch" class="chassis_dof" type="hinge" axis="0 1 0"/>
         <joint name="roll" class="chassis_dof" type="hinge" axis="1 0 0"/>
-        <!-- m2 = 1600 kg, J2x = 600, J2y = 2400 kg m^2 (MODEL.md section 8).
+        <!-- m2 = 1600 kg, J2x = 600, J2y = 2400 kg m^2 (docs/model.md §8).
              The yaw inertia is no degree of freedom; 2800 kg m^2 satisfies
              the triangle inequality. Cargo is added to the mass only. -->
         <inertial pos="0 0 0" mass="1600" diaginertia="600 2400 2800"/>

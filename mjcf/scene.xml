@@ -2,7 +2,7 @@
   The car on a terrain heightfield, with lights and a sky (no floor: the
   heightfield is the ground).
 
-  The heightfield below is a placeholder. terramech.car.load_model resizes it,
+  The heightfield below is a placeholder. terramech.vehicle.model.load_model resizes it,
   by name, to the terrain grid (nrow, ncol, size) through MjSpec before
   compiling, moves the geom "terrain" to the grid's centre and lowest height,
   and writes the grid into model.hfield_data. The geom is drawn only

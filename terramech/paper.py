@@ -1,4 +1,4 @@
-"""Li & Sandu's uncertainty studies, Sets A to D (MODEL.md section 9).
+"""Li & Sandu's uncertainty studies, Sets A to D (docs/model.md §9).
 
 Each set is a function that runs its cases (collocation, and Monte Carlo
 for the timings and the comparisons), saves its figures ``set-X-*.png``
@@ -48,19 +48,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
 
 import pc
-from terramech._io import write_text
-from terramech.executors import Executor, make_executor
-from terramech.plots import _save
-from terramech.scenario import ScenarioError, parse_scenario
-from terramech.study import StudyResult, run_nodes, run_study
-from terramech.study_plots import plot_bands, plot_modes, plot_pdfs
+from terramech.errors import InputError
+from terramech.files import write_text
+from terramech.scenario.document import NodeRangeError
+from terramech.scenario.parse import parse_scenario
+from terramech.study.executors import Executor, make_executor
+from terramech.study.nodes import run_nodes
+from terramech.study.runner import StudyResult, run_study
+from terramech.viz.figures import figure, save_figure
+from terramech.viz.study_plots import plot_bands, plot_modes, plot_pdfs
 
 __all__ = [
     "PAPER_TIMINGS",
@@ -106,7 +105,7 @@ class Settings:
     Attributes:
         quick: the short version (see the module docstring).
         executor: an executor, or a name for
-            :func:`terramech.executors.make_executor` (each study then starts
+            :func:`terramech.study.executors.make_executor` (each study then starts
             and closes its own; :func:`run_paper` starts one for all).
         log: where progress lines go (None: nowhere).
         chunk_size: nodes per lock-step batch (None: the default, 64).
@@ -169,10 +168,13 @@ def _mc_scenario(head: str, entries: str, samples: int, name: str):
             return parse_scenario(
                 head + _montecarlo(samples, seed) + entries, name
             ), seed
-        except ScenarioError as error:
-            if "leaves the valid range" not in str(error):
-                raise
-    raise ValueError(f"no seed in 0..49 draws {samples} valid runs for {name}")
+        except NodeRangeError:  # a draw outside a parameter's range: next seed
+            continue
+    raise InputError(
+        "uncertainty.seed",
+        f"no seed in 0..49 draws {samples} valid runs for {name}.",
+        label="",
+    )
 
 
 def _study(source, name: str, settings: Settings, out: Path | None):
@@ -531,7 +533,8 @@ def set_d(out: str | os.PathLike, settings: Settings | None = None) -> list[dict
 
 
 def _plot_set_d(out: Path, slips: np.ndarray, curves: dict) -> None:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    fig, axes = figure(1, 2, (11, 4))
+    axes = axes[0]
     for ax, (weight, c) in zip(axes, curves.items(), strict=True):
         ax.plot(slips, c["det"], "k-o", ms=3, label="deterministic (15 %)")
         ax.plot(slips, c["mean"], "-", color="#1f77b4", label="PC mean")
@@ -545,9 +548,10 @@ def _plot_set_d(out: Path, slips: np.ndarray, curves: dict) -> None:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.suptitle("Set D: drawbar pull coefficient against slip, flat terrain, 20 m/s")
-    _save(fig, out / "set-d-drawbar-coefficient.png")
+    save_figure(fig, out / "set-d-drawbar-coefficient.png")
 
-    fig, ax = plt.subplots(figsize=(6.5, 4.5), constrained_layout=True)
+    fig, axes = figure(1, 1, (6.5, 4.5))
+    ax = axes[0, 0]
     for k, (weight, c) in enumerate(curves.items()):
         color = ("#1f77b4", "#d62728")[k]
         ax.plot(c["sweep_sinkage"] * 1e3, c["sweep_force"] * 1e-3, "-o", ms=3,
@@ -561,7 +565,7 @@ def _plot_set_d(out: Path, slips: np.ndarray, curves: dict) -> None:
     ax.set_title("Set D: tractive force against sinkage, slip 0.2, 20 m/s", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    _save(fig, out / "set-d-tractive-vs-sinkage.png")
+    save_figure(fig, out / "set-d-tractive-vs-sinkage.png")
 
 
 # --------------------------------------------------------------------------
@@ -608,7 +612,7 @@ def run_paper(
         out: the output folder.
         quick: the short version (about a minute in all).
         sets: which sets, e.g. ``"c"`` or ``"abcd"``.
-        executor: where the nodes run (see :mod:`terramech.executors`).
+        executor: where the nodes run (see :mod:`terramech.study.executors`).
         log: where progress lines go.
         chunk_size: nodes per lock-step batch (default 64).
         threads: MuJoCo's batch threads per worker (default 1).
@@ -619,8 +623,8 @@ def run_paper(
     chosen = sets.lower()
     unknown = sorted(set(chosen) - set(SETS))
     if unknown or not chosen:
-        raise ValueError(
-            f"--sets must be letters among a, b, c, d; got {sets!r}. Give e.g. 'ac'."
+        raise InputError(
+            "sets", f"must be letters among a, b, c, d; got {sets!r}. Give e.g. 'ac'."
         )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -653,7 +657,7 @@ def example_main(letter: str, argv: list[str] | None = None) -> int:
         The exit status.
     """
     parser = argparse.ArgumentParser(
-        description=f"Li & Sandu (2007) Set {letter.upper()} (MODEL.md section 9)."
+        description=f"Li & Sandu (2007) Set {letter.upper()} (docs/model.md §9)."
     )
     parser.add_argument("--out", default="paper", help="output folder (default paper)")
     parser.add_argument("--quick", action="store_true", help="short runs, few samples")

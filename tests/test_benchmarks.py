@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.slow
+
 _PATH = Path(__file__).parents[1] / "benchmarks" / "run.py"
 _SPEC = importlib.util.spec_from_file_location("benchmarks_run", _PATH)
 run = importlib.util.module_from_spec(_SPEC)

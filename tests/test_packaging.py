@@ -23,6 +23,7 @@ def wheel(tmp_path_factory) -> Path:
     return found
 
 
+@pytest.mark.subprocess
 def test_wheel_contains_packages_data_and_markers(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {"terramech/py.typed", "pc/py.typed", "terramech/mjcf/__init__.py"} <= names
@@ -31,6 +32,7 @@ def test_wheel_contains_packages_data_and_markers(wheel):
     assert not any(n.startswith(("tests/", "mjcf/")) for n in names)
 
 
+@pytest.mark.subprocess
 def test_non_editable_install_finds_its_files(wheel, tmp_path):
     target = tmp_path / "site"
     subprocess.run(
@@ -55,6 +57,7 @@ def test_non_editable_install_finds_its_files(wheel, tmp_path):
     assert done.stdout.strip() == str(expected)
 
 
+@pytest.mark.subprocess
 def test_pc_never_imports_terramech():
     for path in (ROOT / "pc").rglob("*.py"):
         text = path.read_text()

@@ -1,0 +1,61 @@
+"""The ``terramech`` command line: the parser, and one-line errors.
+
+Every user error prints one line, ``terramech: error: ...``, naming the
+input (by the flag that sets it: each command declares which flag sets
+which input, so the library's :class:`~terramech.errors.InputError` is
+relabelled, never parsed), the allowed range and the value received, and
+exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Callable, Sequence
+
+from terramech.cli import render, runs, wheel
+from terramech.errors import InputError
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``terramech``."""
+    parser = argparse.ArgumentParser(
+        prog="terramech",
+        description="Traction of off-road vehicles on deformable soil (Bekker, "
+        "Janosi-Hanamoto; Li & Sandu 2007). All inputs and outputs in SI units.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    wheel.register(sub)
+    runs.register(sub)
+    render.register(sub)
+    runs.register_demo(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if getattr(args, "wheel_options", False):
+        args.moisture_given = args.moisture is not None
+        if args.moisture is None:
+            args.moisture = 15.0
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except InputError as error:  # user input: one line, no traceback
+        flag = getattr(args, "flags", {}).get(error.parameter)
+        print(
+            f"terramech: error: {error.named(flag) if flag else error}", file=sys.stderr
+        )
+        return 2
+    except ValueError as error:  # numpy, xarray or a library: still one line
+        print(f"terramech: error: {error}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # `terramech scenarios --keys | head`: not an error
+        # Python flushes stdout again at exit; point it at /dev/null first.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0

@@ -1,0 +1,104 @@
+"""A scenario: a deterministic car run, and optionally its uncertain inputs.
+
+:class:`Scenario` is what a TOML document describes
+(:func:`terramech.scenario.parse.parse_scenario` builds it); every error in
+one is a :class:`ScenarioError` that names the key path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from terramech.errors import InputError
+from terramech.fields import check_params, choice, param
+from terramech.vehicle.params import Vehicle
+from terramech.vehicle.run import Run
+from terramech.vehicle.terrain import Terrain
+from terramech.wheel.soil import MOISTURE_RANGE, SOIL_NAMES, Soil
+from terramech.wheel.tire import Tire
+
+__all__ = ["SOIL_KINDS", "NodeRangeError", "Scenario", "ScenarioError", "SoilSpec"]
+
+#: What ``soil.name`` accepts: a soil of :data:`terramech.SOIL_NAMES`,
+#: ``"custom"`` (Bekker parameters given) or ``"rigid"`` (hard ground).
+SOIL_KINDS: tuple[str, ...] = (*SOIL_NAMES, "custom", "rigid")
+
+
+class ScenarioError(InputError):
+    """A scenario that cannot run; the message names the key path (its label)."""
+
+
+class NodeRangeError(ScenarioError):
+    """A study's node (or a uniform's end) leaves its parameter's valid range."""
+
+
+@dataclass(frozen=True)
+class SoilSpec:
+    """The ``[soil]`` table.
+
+    Attributes:
+        name: ``"michigan-sandy-loam"``, a literature soil, ``"custom"`` or
+            ``"rigid"`` (hard ground: no sinkage, no soil forces).
+        moisture: moisture content [%] of Michigan sandy loam, in [0, 30].
+        custom: for ``"custom"``, the :class:`~terramech.wheel.soil.Soil`
+            fields in SI units.
+    """
+
+    name: str = choice("michigan-sandy-loam", SOIL_KINDS)
+    moisture: float = param(
+        15.0, "%", low=MOISTURE_RANGE[0], high=MOISTURE_RANGE[1], scalar=True,
+        fix="The Michigan sandy loam fit (eqs. 9-13) holds for 0 to 30 percent.",
+    )  # fmt: skip
+    custom: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        check_params(self, "soil")
+
+    @property
+    def is_rigid(self) -> bool:
+        """Hard ground: the tire spring alone, no soil."""
+        return self.name == "rigid"
+
+    def soil(self, moisture: float | np.ndarray | None = None) -> Soil | None:
+        """The soil (None for rigid ground); ``moisture`` overrides the table's."""
+        if self.is_rigid:
+            return None
+        if self.name == "custom":
+            return Soil(name="custom", **self.custom)
+        if self.name == "michigan-sandy-loam":
+            return Soil.michigan_sandy_loam(
+                self.moisture if moisture is None else moisture
+            )
+        return Soil.named(self.name)
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A deterministic car run.
+
+    Attributes:
+        name: a label (the file stem or the built-in name).
+        vehicle: the car.
+        tire: the tires (all four alike).
+        soil: the soil table.
+        terrain: the terrain (a :mod:`terramech.vehicle.terrain` dataclass).
+        resolution: heightfield grid spacing [m].
+        run: speed, duration, time step, start
+            (:class:`~terramech.vehicle.run.Run`).
+        text: the TOML source.
+        uncertainty: the ``[uncertainty]`` table
+            (:class:`~terramech.scenario.uncertainty.Uncertainty`), or None
+            for a deterministic run. The other fields are the nominal case.
+    """
+
+    name: str
+    vehicle: Vehicle
+    tire: Tire
+    soil: SoilSpec
+    terrain: Terrain
+    resolution: float
+    run: Run
+    text: str = ""
+    uncertainty: object = None

@@ -1,0 +1,142 @@
+r"""Scenarios from TOML: a deterministic car run, and optionally a study of it.
+
+Every key is optional (the defaults are docs/model.md's), values are SI, and
+an unknown key is refused with a did-you-mean suggestion. Tables:
+
+- ``[vehicle]``: the fields of :class:`terramech.vehicle.params.Vehicle`.
+- ``[tire]``: ``radius``, ``width``, ``ground_pressure`` (p_agp, Pa),
+  ``slip``, ``rebound_ratio``.
+- ``[soil]``: ``name`` (``"michigan-sandy-loam"``, a literature soil of
+  :data:`terramech.SOIL_NAMES`, ``"custom"`` with ``kc``, ``kphi``, ``n``,
+  ``cohesion``, ``friction_angle_deg``, ``shear_modulus``, or ``"rigid"``:
+  hard ground, the tire spring alone), ``moisture`` [%].
+- ``[terrain]``: ``kind`` (``"flat"``, ``"sinusoidal"``, ``"bump"``,
+  ``"stochastic"``), ``amplitude``, ``wavelength_x``, ``wavelength_y``,
+  ``bumps`` (a list of tables with ``x``, ``y``, ``height``, ``length``,
+  ``width``), ``level`` (flat), and for a stochastic terrain ``mean`` (the
+  kind of its mean, which takes the keys above), ``std``,
+  ``correlation_x``, ``correlation_y``, ``kl_terms`` and ``field`` (the KL
+  coordinates xi, default zeros) or ``seed`` (draw them); ``resolution``
+  (heightfield grid spacing [m]).
+- ``[run]``: ``speed`` [m/s], ``duration`` [s], ``timestep`` [s],
+  ``start_x`` [m], ``integrator`` (``"euler"``, the default, or ``"rk4"``
+  for single runs: see :class:`terramech.vehicle.run.Run`).
+- ``[uncertainty]``: uncertain inputs and the method (collocation or Monte
+  Carlo); see :mod:`terramech.scenario.uncertainty`. Every node is built as
+  a scenario while parsing (:func:`terramech.scenario.nodes.check_nodes`).
+
+:func:`terramech.scenario.keys.key_reference` (``terramech scenarios
+--keys``) lists every key with its units, default, range and whether it may
+be uncertain.
+
+>>> s = parse_scenario('[vehicle]\ncargo_mass = 2000\n[run]\nspeed = 20')
+>>> s.vehicle.cargo_mass, s.run.speed, type(s.terrain).__name__
+(2000.0, 20.0, 'Sinusoidal')
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+from terramech.errors import suggest
+from terramech.scenario.builtin import BUILTIN_SCENARIOS
+from terramech.scenario.document import Scenario, ScenarioError
+from terramech.scenario.nodes import check_nodes
+from terramech.scenario.tables import build
+from terramech.scenario.uncertainty import (
+    Uncertainty,
+    UncertaintyError,
+    parse_uncertainty,
+)
+from terramech.vehicle.run import Run
+from terramech.vehicle.terrain import Stochastic
+
+__all__ = ["load_scenario", "parse_scenario"]
+
+
+def parse_scenario(text: str, name: str = "scenario") -> Scenario:
+    """Build a scenario from TOML text.
+
+    Args:
+        text: the TOML document.
+        name: a label for results and plots.
+
+    Returns:
+        The scenario.
+
+    Raises:
+        ScenarioError: for invalid TOML, an unknown table or key (with a
+            did-you-mean suggestion), a value of the wrong type, or a value
+            outside its range; the message names the key path.
+    """
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ScenarioError(None, f"the scenario is not valid TOML: {error}.") from None
+    scenario = build(doc, name, text)
+    if "uncertainty" not in doc:
+        return scenario
+    stochastic = isinstance(scenario.terrain, Stochastic)
+    try:
+        spec = parse_uncertainty(
+            doc["uncertainty"], scenario.terrain.n_terms if stochastic else None
+        )
+    except UncertaintyError as error:
+        raise error.as_type(ScenarioError) from None
+    _check_every(scenario.run, spec)
+    scenario = replace(scenario, uncertainty=spec)
+    check_nodes(scenario, doc, spec)
+    return scenario
+
+
+def _check_every(run: Run, spec: Uncertainty) -> None:
+    if run.integrator != "euler":
+        raise ScenarioError(
+            "run.integrator",
+            f"= {run.integrator!r} cannot be used with [uncertainty]: a study steps "
+            "its nodes in lock step with mujoco.batch, which runs the coupling "
+            "between MuJoCo's half steps (semi-implicit Euler). Remove "
+            "run.integrator (or set it to 'euler') for studies.",
+        )
+    every = spec.output_interval / run.timestep
+    if abs(every - round(every)) > 1e-6 * every or round(every) < 1:
+        raise ScenarioError(
+            "uncertainty.output_interval",
+            f"must be a whole number of time steps (run.timestep = "
+            f"{run.timestep:g} s); got {spec.output_interval:g} s.",
+        )
+
+
+def load_scenario(source: str | Path) -> Scenario:
+    """A scenario from a TOML file or ``builtin:NAME``.
+
+    Raises:
+        ScenarioError: for an unknown built-in, a missing or unreadable file,
+            or an invalid scenario.
+    """
+    source = str(source)
+    if source.startswith("builtin:"):
+        name = source.removeprefix("builtin:")
+        if name not in BUILTIN_SCENARIOS:
+            raise ScenarioError(
+                "scenario",
+                f"unknown built-in scenario {name!r}."
+                f"{suggest(name, BUILTIN_SCENARIOS)} "
+                f"Built-ins: {', '.join(BUILTIN_SCENARIOS)} (terramech scenarios).",
+                label="",
+            )
+        return parse_scenario(BUILTIN_SCENARIOS[name][1], name=name)
+    path = Path(source)
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as error:
+        reason = error.strerror if isinstance(error, OSError) else str(error)
+        raise ScenarioError(
+            "scenario",
+            f"cannot read scenario file {str(path)!r}: {reason}. Give a TOML file or "
+            "builtin:NAME (terramech scenarios lists them).",
+            label="",
+        ) from None
+    return parse_scenario(text, name=path.stem)

@@ -1,0 +1,319 @@
+"""The tables of a scenario document, built into the dataclasses they describe.
+
+:func:`build` turns a parsed TOML document (``[vehicle]``, ``[tire]``,
+``[soil]``, ``[terrain]``, ``[run]``; ``[uncertainty]`` is left to
+:mod:`terramech.scenario.uncertainty`) into a
+:class:`~terramech.scenario.document.Scenario`. Each table's keys are those
+its dataclass declares (:mod:`terramech.scenario.keys`); an unknown key is
+refused with a did-you-mean suggestion, a value of the wrong type or out of
+its range with the key path, the range and the fix
+(:class:`~terramech.scenario.document.ScenarioError`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from terramech.errors import InputError, check_integer, suggest
+from terramech.fields import params
+from terramech.scenario.document import SOIL_KINDS, Scenario, ScenarioError, SoilSpec
+from terramech.scenario.keys import (
+    BUMP_KEYS,
+    CUSTOM_SOIL_KEYS,
+    RUN_KEYS,
+    SOIL_KEYS,
+    TABLES,
+    TERRAIN_KEYS,
+    TERRAIN_KINDS,
+    TIRE_KEYS,
+    VEHICLE_KEYS,
+    relabel,
+)
+from terramech.vehicle.params import DAMPERS, Vehicle
+from terramech.vehicle.run import INTEGRATORS, Run
+from terramech.vehicle.terrain import (
+    DEFAULT_RESOLUTION,
+    MAX_RESOLUTION,
+    Bump,
+    Bumps,
+    Flat,
+    Sinusoidal,
+    Stochastic,
+    Terrain,
+)
+from terramech.wheel.soil import Soil
+from terramech.wheel.tire import Tire
+
+__all__ = ["build", "check_keys", "number"]
+
+
+def check_keys(where: str, table: dict, allowed) -> None:
+    """Refuse a key (or, at the top, a table) that is not allowed.
+
+    Args:
+        where: the table's path (``"vehicle"``), or ``""`` for the document.
+        table: the table.
+        allowed: the keys allowed there.
+
+    Raises:
+        ScenarioError: naming the key, a suggestion and the allowed keys.
+    """
+    for key in table:
+        if key not in allowed:
+            if where:
+                raise ScenarioError(
+                    f"{where}.{key}",
+                    f"unknown key '{where}.{key}'.{suggest(key, allowed)} Allowed in "
+                    f"[{where}]: {', '.join(allowed)}.",
+                    label="",
+                )
+            raise ScenarioError(
+                key,
+                f"unknown table [{key}].{suggest(key, allowed)} Allowed tables: "
+                f"{', '.join(allowed)}.",
+                label="",
+            )
+
+
+def number(path: str, value) -> float:
+    """A number of the document (TOML int or float), else :class:`ScenarioError`."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(
+            path, f"must be a number; got {value!r}. Write it in SI units."
+        )
+    return float(value)
+
+
+def _string(path: str, value, allowed) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        hint = suggest(value, allowed) if isinstance(value, str) else ""
+        raise ScenarioError(
+            path,
+            f"must be one of {', '.join(map(repr, allowed))}; got {value!r}.{hint}",
+        )
+    return value
+
+
+def _values(path: str, table: dict, names: dict[str, tuple[str, ...]] | None = None):
+    """The table's values as numbers, or checked names for the keys in ``names``."""
+    names = names or {}
+    return {
+        key: _string(f"{path}.{key}", value, names[key])
+        if key in names
+        else number(f"{path}.{key}", value)
+        for key, value in table.items()
+    }
+
+
+def _construct(cls, prefix: str, path: str, values: dict):
+    """``cls(**values)``, its errors named by their scenario key paths."""
+    try:
+        return cls(**values)
+    except InputError as error:
+        raise relabel(error, prefix, path, cls).as_type(ScenarioError) from None
+
+
+def _vehicle(table: dict) -> Vehicle:
+    check_keys("vehicle", table, VEHICLE_KEYS)
+    values = _values("vehicle", table, {"damper": DAMPERS})
+    return _construct(Vehicle, "vehicle", "vehicle", values)
+
+
+def _tire(table: dict) -> Tire:
+    check_keys("tire", table, TIRE_KEYS)
+    return _construct(Tire, "tire", "tire", _values("tire", table))
+
+
+def _run(table: dict) -> Run:
+    check_keys("run", table, RUN_KEYS)
+    values = _values("run", table, {"integrator": INTEGRATORS})
+    return _construct(Run, "run", "run", values)
+
+
+def _soil(table: dict) -> SoilSpec:
+    check_keys("soil", table, SOIL_KEYS)
+    name = _string("soil.name", table.get("name", "michigan-sandy-loam"), SOIL_KINDS)
+    if "moisture" in table and name != "michigan-sandy-loam":
+        raise ScenarioError(
+            "soil.moisture",
+            "applies only to soil.name = 'michigan-sandy-loam'; got soil.name = "
+            f"{name!r}. Drop soil.moisture or change the soil.",
+        )
+    moisture = number("soil.moisture", table.get("moisture", 15.0))
+    given = [k for k in CUSTOM_SOIL_KEYS if k in table]
+    if name != "custom" and given:
+        raise ScenarioError(
+            f"soil.{given[0]}",
+            f"applies only to soil.name = 'custom'; got soil.name = {name!r}. Set "
+            f"soil.name = 'custom' or drop soil.{given[0]}.",
+        )
+    custom: dict[str, float] = {}
+    if name == "custom":
+        missing = [k for k in CUSTOM_SOIL_KEYS if k not in table]
+        if missing:
+            raise ScenarioError(
+                "soil",
+                f"name = 'custom' needs soil.{', soil.'.join(missing)}. Give every "
+                "Bekker and shear parameter in SI units.",
+            )
+        for field, declared in params(Soil).items():
+            path = f"soil.{declared.key}"
+            value = number(path, table[declared.key])
+            if declared.key_factor != 1.0:  # a key in other units: check it there
+                try:
+                    declared.check(path, value, in_key_units=True)
+                except InputError as error:
+                    raise error.as_type(ScenarioError) from None
+            custom[field] = value * declared.key_factor
+        _construct(Soil, "soil", "soil", {"name": "custom", **custom})
+    values = {"name": name, "moisture": moisture, "custom": custom}
+    return _construct(SoilSpec, "soil", "soil", values)
+
+
+_DETERMINISTIC = {"flat": Flat, "sinusoidal": Sinusoidal}
+_STOCHASTIC_ONLY = ("mean", "std", "correlation_x", "correlation_y", "kl_terms",
+                    "field", "seed")  # fmt: skip
+
+
+def _deterministic_terrain(
+    kind: str, table: dict, path: str
+) -> Flat | Sinusoidal | Bumps:
+    allowed = ("bumps",) if kind == "bump" else tuple(params(_DETERMINISTIC[kind]))
+    used = [k for k in ("level", "amplitude", "wavelength_x", "wavelength_y", "bumps")
+            if k in table]  # fmt: skip
+    for key in used:
+        if key not in allowed:
+            raise ScenarioError(
+                f"{path}.{key}",
+                f"does not apply to a {kind!r} terrain; it takes {', '.join(allowed)}. "
+                "Drop it or change terrain.kind.",
+            )
+    if kind != "bump":
+        cls = _DETERMINISTIC[kind]
+        values = {k: number(f"{path}.{k}", table[k]) for k in used}
+        return _construct(cls, "terrain", path, values)
+    if "bumps" not in table:
+        return Bumps()
+    bumps = table["bumps"]
+    if not isinstance(bumps, list) or not all(isinstance(b, dict) for b in bumps):
+        raise ScenarioError(
+            f"{path}.bumps",
+            f"must be a list of tables ([[terrain.bumps]]); got {bumps!r}.",
+        )
+    out = []
+    for i, bump in enumerate(bumps):
+        where = f"{path}.bumps[{i}]"
+        for key in bump:
+            if key not in BUMP_KEYS:
+                raise ScenarioError(
+                    f"{where}.{key}",
+                    f"unknown key '{where}.{key}'.{suggest(key, BUMP_KEYS)} Allowed: "
+                    f"{', '.join(BUMP_KEYS)}.",
+                    label="",
+                )
+        values = {k: number(f"{where}.{k}", v) for k, v in bump.items()}
+        out.append(_construct(Bump, "bump", where, values))
+    return Bumps(bumps=tuple(out))
+
+
+def _terrain(table: dict) -> tuple[Terrain, float]:
+    check_keys("terrain", table, TERRAIN_KEYS)
+    kind = _string("terrain.kind", table.get("kind", "sinusoidal"), TERRAIN_KINDS)
+    resolution = number(
+        "terrain.resolution", table.get("resolution", DEFAULT_RESOLUTION)
+    )
+    if not 0.0 < resolution <= MAX_RESOLUTION:
+        raise ScenarioError(
+            "terrain.resolution",
+            f"must be in (0, {MAX_RESOLUTION:g}] m; got {resolution:.6g}. Give the "
+            "heightfield grid spacing in metres (default 0.05).",
+        )
+    if kind != "stochastic":
+        for key in _STOCHASTIC_ONLY:
+            if key in table:
+                raise ScenarioError(
+                    f"terrain.{key}",
+                    f"applies only to terrain.kind = 'stochastic'; got terrain.kind = "
+                    f"{kind!r}. Drop it or change the kind.",
+                )
+        rest = {k: v for k, v in table.items() if k not in ("kind", "resolution")}
+        return _deterministic_terrain(kind, rest, "terrain"), resolution
+
+    mean_kind = _string(
+        "terrain.mean", table.get("mean", "flat"), ("flat", "sinusoidal", "bump")
+    )
+    rest = {
+        k: v for k, v in table.items()
+        if k not in ("kind", "resolution", *_STOCHASTIC_ONLY)
+    }  # fmt: skip
+    mean = _deterministic_terrain(mean_kind, rest, "terrain")
+    try:
+        n_terms = check_integer(
+            "terrain.kl_terms", table.get("kl_terms", 4), 1,
+            fix="The default is 4 Karhunen-Loeve terms.",
+        )  # fmt: skip
+    except InputError as error:
+        raise error.as_type(ScenarioError) from None
+    if "field" in table and "seed" in table:
+        raise ScenarioError(
+            "terrain.field",
+            "and terrain.seed exclude each other; got both. Give the KL coordinates "
+            "(field) or a seed to draw them, not both.",
+        )
+    if "field" in table:
+        xi = table["field"]
+        if not isinstance(xi, list) or len(xi) != n_terms:
+            raise ScenarioError(
+                "terrain.field",
+                f"must be a list of kl_terms = {n_terms} numbers; got {xi!r}. Give one "
+                "standard-normal coordinate per KL term.",
+            )
+        xi = tuple(number(f"terrain.field[{i}]", v) for i, v in enumerate(xi))
+    elif "seed" in table:
+        seed = table["seed"]
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ScenarioError(
+                "terrain.seed", f"must be an integer >= 0; got {seed!r}."
+            )
+        xi = tuple(np.random.default_rng(seed).standard_normal(n_terms).tolist())
+    else:
+        xi = (0.0,) * n_terms
+    keys = {declared.key: field for field, declared in params(Stochastic).items()}
+    values = {
+        field: number(f"terrain.{key}", table[key])
+        for key, field in keys.items()
+        if key in table
+    }
+    terrain = _construct(
+        Stochastic, "terrain", "terrain",
+        {"mean": mean, "n_terms": n_terms, "xi": xi, **values},
+    )  # fmt: skip
+    return terrain, resolution
+
+
+def build(doc: dict, name: str, text: str) -> Scenario:
+    """The deterministic scenario of a parsed document (``[uncertainty]`` ignored).
+
+    Args:
+        doc: the document, as ``tomllib`` gives it.
+        name: the scenario's label.
+        text: its TOML source.
+
+    Raises:
+        ScenarioError: naming the key.
+    """
+    check_keys("", doc, tuple(TABLES))
+    for table, value in doc.items():
+        if not isinstance(value, dict):
+            raise ScenarioError(table, f"must be a table ([{table}]); got {value!r}.")
+    terrain, resolution = _terrain(doc.get("terrain", {}))
+    return Scenario(
+        name=name,
+        vehicle=_vehicle(doc.get("vehicle", {})),
+        tire=_tire(doc.get("tire", {})),
+        soil=_soil(doc.get("soil", {})),
+        terrain=terrain,
+        resolution=resolution,
+        run=_run(doc.get("run", {})),
+        text=text,
+    )

@@ -1,0 +1,336 @@
+"""The results files' contents: ``results.nc`` as a dataset, ``summary.json`` as a dict.
+
+Every recorded output and its attributes (units, long name, per wheel or
+not) come from the catalogue (:data:`terramech.vehicle.outputs.OUTPUTS`).
+``results.nc`` is CF-1.8 NetCDF (xarray with the netCDF4 engine): dimensions
+``time`` and ``wheel`` (labels FL, FR, RL, RR), and for a study ``node``;
+the wheel mode as integers with CF ``flag_values`` and ``flag_meanings``;
+the scenario's TOML text as the ``scenario_toml`` attribute.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+import pc
+from terramech.scenario.document import Scenario
+from terramech.study.runner import StudyResult
+from terramech.vehicle.outputs import OUTPUTS, STATISTICS, WHEEL_LABELS
+from terramech.vehicle.result import CarResult
+from terramech.wheel.state import Mode
+
+__all__ = [
+    "WHEEL_LABELS",
+    "study_summary",
+    "summary",
+    "to_dataset",
+    "to_study_dataset",
+]
+
+_SOURCE = "terramech (MuJoCo 7-DOF car on Bekker/Janosi-Hanamoto soil)"
+
+
+def _flags() -> dict:
+    return {
+        "flag_values": np.array([m.value for m in Mode], dtype=np.int8),
+        "flag_meanings": " ".join(m.name.lower() for m in Mode),
+        "units": "1",
+    }
+
+
+def _dims(output) -> tuple[str, ...]:
+    return ("time", "wheel") if output.per_wheel else ("time",)
+
+
+def _attrs(output) -> dict:
+    return {"units": output.units, "long_name": output.long_name}
+
+
+def to_dataset(result: CarResult, scenario: Scenario, *, wall_time_s: float = 0.0):
+    """A run as a labelled ``xarray.Dataset`` (dimensions time (T,) and wheel (4,)).
+
+    Args:
+        result: the time series of a run.
+        scenario: the scenario it ran.
+        wall_time_s: wall-clock time of the run [s].
+    """
+    import xarray as xr
+
+    car = set(CarResult.car_fields())
+    variables = {}
+    for name, output in OUTPUTS.items():
+        holder = result if output.field in car else result.wheel
+        variables[name] = xr.Variable(
+            _dims(output), np.asarray(getattr(holder, output.field)), _attrs(output)
+        )
+    tw = ("time", "wheel")
+    variables["mode"] = xr.Variable(
+        tw,
+        np.asarray(result.wheel.mode, dtype=np.int8),
+        {"long_name": "wheel model in use", **_flags()},
+    )
+    variables["converged"] = xr.Variable(
+        tw,
+        np.asarray(result.wheel.converged, dtype=np.int8),
+        {"long_name": "root finds converged (1) or not (0)", "units": "1"},
+    )
+    return xr.Dataset(
+        variables,
+        coords={
+            "time": ("time", result.time, {"units": "s", "long_name": "time"}),
+            "wheel": ("wheel", list(WHEEL_LABELS), {"long_name": "wheel"}),
+        },
+        attrs={
+            "title": f"terramech run: {scenario.name}",
+            "Conventions": "CF-1.8",
+            "scenario_name": scenario.name,
+            "scenario_toml": scenario.text,
+            "complete": int(result.complete),
+            "message": result.message,
+            "wall_time_s": float(wall_time_s),
+            "source": _SOURCE,
+        },
+    )
+
+
+def summary(
+    result: CarResult,
+    scenario: Scenario,
+    *,
+    wall_time_s: float,
+    terrain: dict | None = None,
+) -> dict:
+    """A run in a few numbers (``summary.json``).
+
+    Keys: ``scenario``, ``complete``, ``message``, ``wall_time_s``, ``steps``
+    (time steps simulated), ``duration_s``, ``mode_fraction`` (per wheel, the
+    share of recorded steps in each mode), per wheel the peak tire load
+    and sinkage, and ``terrain`` (as given: for a random field it holds the
+    share of variance its KL terms keep).
+    """
+    mode = np.asarray(result.wheel.mode)
+    n = max(mode.shape[0], 1)
+    fractions = {
+        wheel: {
+            m.name.lower(): float(np.count_nonzero(mode[:, i] == m) / n) for m in Mode
+        }
+        for i, wheel in enumerate(WHEEL_LABELS)
+    }
+    return {
+        "scenario": scenario.name,
+        "complete": bool(result.complete),
+        "message": result.message,
+        "wall_time_s": float(wall_time_s),
+        "steps": int(max(mode.shape[0] - 1, 0)),
+        "duration_s": float(result.time[-1]) if result.time.size else 0.0,
+        "mode_fraction": fractions,
+        "peak_wheel_load_N": _per_wheel(np.asarray(result.wheel.load)),
+        "peak_sinkage_m": _per_wheel(np.asarray(result.wheel.sinkage)),
+        "terrain": terrain or {},
+    }
+
+
+def _per_wheel(values: np.ndarray) -> dict[str, float]:
+    return {
+        w: float(np.max(values[:, i], initial=0.0)) for i, w in enumerate(WHEEL_LABELS)
+    }
+
+
+def to_study_dataset(result: StudyResult):
+    """A study as a labelled ``xarray.Dataset`` (dimensions node, time, wheel).
+
+    Variables: the raw runs (``heave (node, time)``, ``sinkage (node, time,
+    wheel)``, ..., ``mode``, ``converged``), the nodes (``node_value`` and
+    ``node_standard`` (node, parameter), ``node_weight``, ``node_complete``),
+    for every output with statistics (:data:`~terramech.vehicle.outputs.STATISTICS`)
+    ``<name>_mean``, ``<name>_std``, ``<name>_deterministic`` and
+    ``<name>_std_error`` (collocation) or ``<name>_mean_error`` (Monte Carlo),
+    ``travel``, ``travel_mean`` and ``travel_deterministic``, and
+    ``<mode>_probability`` (time, wheel) for each wheel mode.
+    """
+    import xarray as xr
+
+    spec = result.uncertainty
+    ds = xr.Dataset(
+        coords={
+            "node": ("node", np.arange(result.nodes.n_nodes), {"long_name": "node"}),
+            "time": ("time", result.time, {"units": "s", "long_name": "time"}),
+            "wheel": ("wheel", list(WHEEL_LABELS), {"long_name": "wheel"}),
+            "parameter": (
+                "parameter",
+                list(result.nodes.labels),
+                {"long_name": "uncertain input (scenario key path)"},
+            ),
+        }
+    )
+    ds["node_value"] = xr.Variable(
+        ("node", "parameter"),
+        result.nodes.points,
+        {"long_name": "uncertain inputs at the node, in the scenario's SI units"},
+    )
+    ds["node_standard"] = xr.Variable(
+        ("node", "parameter"),
+        result.nodes.standard,
+        {"long_name": "the node in pc's standard variables (U(-1, 1) or N(0, 1))"},
+    )
+    ds["node_weight"] = xr.Variable(
+        ("node",),
+        result.nodes.weights,
+        {"long_name": "quadrature weight (collocation) or 1/n (Monte Carlo)"},
+    )
+    ds["node_complete"] = xr.Variable(
+        ("node",),
+        result.raw["complete"].astype(np.int8),
+        {"long_name": "the node's run reached the end (1) or stopped (0)"},
+    )
+    for name, output in OUTPUTS.items():
+        if output.statistics:
+            continue  # the prescribed motion: its weighted mean, no spread
+        attrs = _attrs(output)
+        dims = _dims(output)
+        ds[name] = xr.Variable(("node", *dims), result.raw[name], attrs)
+        ds[f"{name}_mean"] = xr.Variable(
+            dims, np.tensordot(result.nodes.weights, result.raw[name], 1), attrs
+        )
+        ds[f"{name}_deterministic"] = xr.Variable(
+            dims, result.deterministic[name], attrs
+        )
+    error_kind = "std_error" if result.method == "collocation" else "mean_error"
+    error_text = (
+        "change of the std when the expansion drops its highest order"
+        if result.method == "collocation"
+        else "standard error of the mean, std / sqrt(n)"
+    )
+    for name, output in STATISTICS.items():
+        dims = _dims(output)
+        mean, std, error = result.moments(name)
+        attrs = _attrs(output)
+        long_name = output.long_name
+        ds[name] = xr.Variable(("node", *dims), result.raw[name], attrs)
+        ds[f"{name}_mean"] = xr.Variable(
+            dims, mean, {**attrs, "long_name": f"mean of {long_name}"}
+        )
+        accuracy = result.accuracy(name)
+        ds[f"{name}_std"] = xr.Variable(
+            dims,
+            std,
+            {
+                **attrs,
+                "long_name": f"standard deviation of {long_name}",
+                "relative_accuracy": np.nan if accuracy is None else accuracy,
+            },
+        )
+        ds[f"{name}_{error_kind}"] = xr.Variable(
+            dims, error, {**attrs, "long_name": f"{error_text}: {long_name}"}
+        )
+        ds[f"{name}_deterministic"] = xr.Variable(
+            dims,
+            result.deterministic[name],
+            {**attrs, "long_name": f"{long_name}, deterministic run"},
+        )
+    ds["mode"] = xr.Variable(
+        ("node", "time", "wheel"),
+        result.raw["mode"],
+        {"long_name": "wheel model in use", **_flags()},
+    )
+    ds["mode_deterministic"] = xr.Variable(
+        ("time", "wheel"),
+        result.deterministic["mode"],
+        {"long_name": "wheel model in use, deterministic run", **_flags()},
+    )
+    ds["converged"] = xr.Variable(
+        ("node", "time", "wheel"),
+        result.raw["converged"].astype(np.int8),
+        {"long_name": "root finds converged (1) or not (0)", "units": "1"},
+    )
+    for mode in Mode:
+        ds[f"{mode.name.lower()}_probability"] = xr.Variable(
+            ("time", "wheel"),
+            result.mode_probability(mode),
+            {"units": "1", "long_name": f"probability of the {mode.name.lower()} mode"},
+        )
+    attrs = {
+        "title": f"terramech study: {result.scenario.name}",
+        "Conventions": "CF-1.8",
+        "scenario_name": result.scenario.name,
+        "scenario_toml": result.scenario.text,
+        "method": spec.method,
+        "nodes_total": result.nodes.n_nodes,
+        "nodes_resumed": result.nodes_resumed,
+        "wall_time_s": float(result.wall_time_s),
+        "complete": int(result.complete),
+        "source": _SOURCE,
+    }
+    if spec.method == "collocation":
+        attrs.update(rule=spec.rule, order=spec.order)
+    else:
+        attrs.update(samples=spec.samples, seed=spec.seed, sampling=spec.sampling)
+    ds.attrs.update(attrs)
+    return ds
+
+
+def study_summary(result: StudyResult) -> dict:
+    """A study in a few numbers (``summary.json``).
+
+    Keys: ``scenario``, ``method`` (and ``rule``, ``order`` or ``samples``,
+    ``seed``, ``sampling``), ``parameters``, ``nodes_total``,
+    ``nodes_resumed``, ``nodes_failed``, ``complete``, ``failures`` (up to 10
+    node ids and messages), ``wall_time_s``, ``compute_time_s``,
+    ``accuracy`` (per output: see :meth:`StudyResult.accuracy`),
+    ``accuracy_kind``, ``flexible_fraction`` (per wheel, the mean share of
+    time in the flexible mode over the nodes, and in the deterministic run)
+    and ``terrain``.
+    """
+    spec = result.uncertainty
+    failures = result.failures()
+    out: dict = {
+        "scenario": result.scenario.name,
+        "method": spec.method,
+    }
+    if spec.method == "collocation":
+        out.update(rule=spec.rule, order=spec.order)
+    else:
+        out.update(samples=spec.samples, seed=spec.seed, sampling=spec.sampling)
+    out.update(
+        parameters=[
+            {"name": p.name, **_distribution(p.distribution), "inputs": p.size}
+            for p in spec.parameters
+        ],
+        nodes_total=result.nodes.n_nodes,
+        nodes_resumed=result.nodes_resumed,
+        nodes_failed=sum(1 for i in failures if i >= 0),
+        complete=result.complete,
+        failures={str(i): m for i, m in list(failures.items())[:10]},
+        wall_time_s=float(result.wall_time_s),
+        compute_time_s=float(result.compute_time_s),
+        accuracy_kind=(
+            "relative change of the std from order - 1 (rms over time and wheels)"
+            if spec.method == "collocation"
+            else "relative standard error of the mean, 1 / sqrt(n)"
+        ),
+        accuracy={name: result.accuracy(name) for name in STATISTICS},
+    )
+    flexible = result.mode_probability(Mode.FLEXIBLE).mean(axis=0)
+    det = (result.deterministic["mode"] == Mode.FLEXIBLE).mean(axis=0)
+    out["flexible_fraction"] = {
+        w: {"expected": float(flexible[i]), "deterministic": float(det[i])}
+        for i, w in enumerate(WHEEL_LABELS)
+    }
+    out["terrain"] = result.terrain
+    return _finite_json(out)
+
+
+def _distribution(d) -> dict:
+    if isinstance(d, pc.Uniform):
+        return {"distribution": "uniform", "low": d.low, "high": d.high}
+    return {"distribution": "normal", "mean": d.mean, "std": d.std}
+
+
+def _finite_json(value):
+    if isinstance(value, dict):
+        return {k: _finite_json(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite_json(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value

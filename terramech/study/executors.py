@@ -1,0 +1,230 @@
+"""Where chunks of nodes run: in this process, in local processes, or on dask.
+
+An executor takes a picklable function and a list of jobs and yields
+``(index, result)`` pairs as the jobs finish, in any order. The study code
+saves each result as it arrives (a checkpoint) and puts the results back in
+node order, so the output does not depend on the executor or on the order in
+which chunks finish: each chunk is a deterministic lock-step batch whose
+copies equal the same copies run alone.
+
+Choose one by name with :func:`make_executor`:
+
+- ``"inprocess"`` (default): one chunk after another in this process.
+- ``"processes"`` or ``"processes:N"``: a pool of N local worker processes
+  (default: the CPU count), started with ``spawn``.
+- ``"dask"``: a local ``dask.distributed`` cluster on 127.0.0.1, one
+  single-threaded worker process per CPU, closed afterwards.
+- ``"dask://HOST:PORT"`` (or ``tcp://HOST:PORT``): connect to a running
+  scheduler; the workers must have terramech installed.
+
+Dask is the optional ``dask`` extra (``pip install terramech[dask]``).
+
+Every executor is a context manager with an idempotent :meth:`close`.
+
+>>> with make_executor("inprocess") as ex:
+...     sorted(ex.map(abs, [-2, 3]))
+[(0, 2), (1, 3)]
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+
+from terramech.errors import InputError
+
+__all__ = [
+    "EXECUTOR_NAMES",
+    "DaskExecutor",
+    "Executor",
+    "InProcessExecutor",
+    "ProcessExecutor",
+    "make_executor",
+]
+
+#: The executor names :func:`make_executor` accepts (besides dask://HOST:PORT).
+EXECUTOR_NAMES = ("inprocess", "processes", "processes:N", "dask", "dask://HOST:PORT")
+
+#: progress(job_index, fraction) as a job runs; only the in-process executor
+#: can report from inside a job.
+Progress = Callable[[int, float], None]
+
+
+class Executor:
+    """Runs jobs and yields their results as they finish."""
+
+    #: A short description for messages (``"in-process"``, ``"dask at ..."``).
+    description = "executor"
+
+    def map(
+        self, fn: Callable, jobs: Sequence, progress: Progress | None = None
+    ) -> Iterator[tuple[int, object]]:
+        """Yield ``(index, fn(jobs[index]))`` for every job, as each finishes.
+
+        Args:
+            fn: a module-level (picklable) function of one job.
+            jobs: the jobs (picklable).
+            progress: where the executor can, it calls ``progress(index,
+                fraction)`` while a job runs; ``fn`` then receives it as its
+                ``progress`` keyword.
+        """
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release the workers; calling it again does nothing."""
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class InProcessExecutor(Executor):
+    """One job after another, in this process."""
+
+    description = "in-process"
+
+    def map(self, fn, jobs, progress=None):  # noqa: D102
+        for i, job in enumerate(jobs):
+            if progress is None:
+                yield i, fn(job)
+            else:
+                yield i, fn(job, progress=lambda f, i=i: progress(i, f))
+
+
+class ProcessExecutor(Executor):
+    """A pool of local worker processes (``spawn``: no state inherited)."""
+
+    def __init__(self, workers: int | None = None):
+        workers = workers or os.cpu_count() or 1
+        if workers < 1:
+            raise InputError(
+                "executor",
+                f"processes:N needs N >= 1; got {workers}. Give the number of worker "
+                "processes.",
+            )
+        self.workers = workers
+        self.description = f"{workers} local processes"
+        self._pool: ProcessPoolExecutor | None = None
+
+    def map(self, fn, jobs, progress=None):  # noqa: D102
+        del progress  # a worker cannot report from inside a job
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers,
+                mp_context=multiprocessing.get_context("spawn"),
+            )
+        futures = {self._pool.submit(fn, job): i for i, job in enumerate(jobs)}
+        try:
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+        finally:
+            for future in futures:
+                future.cancel()
+
+    def close(self) -> None:  # noqa: D102
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+
+class DaskExecutor(Executor):
+    """Jobs on a ``dask.distributed`` cluster: a local one, or a running one.
+
+    Args:
+        address: ``"tcp://HOST:PORT"`` of a running scheduler, or None to
+            start a local cluster on 127.0.0.1.
+        workers: worker processes of a local cluster (default: CPU count).
+        processes: local workers as processes (True) or threads in this
+            process (False: quick to start, for tests).
+    """
+
+    def __init__(
+        self,
+        address: str | None = None,
+        *,
+        workers: int | None = None,
+        processes: bool = True,
+    ):
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise InputError(
+                "executor",
+                "dask needs dask.distributed; got no such module. Install the extra: "
+                "pip install 'terramech[dask]'.",
+            ) from None
+        self._cluster = None
+        if address is None:
+            # Worker processes talk TCP on the loopback only; worker threads
+            # use dask's in-process transport (no sockets at all).
+            network = {"host": "127.0.0.1"} if processes else {}
+            self._cluster = LocalCluster(
+                n_workers=workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=processes,
+                dashboard_address=None,
+                **network,
+            )
+            self.client = Client(self._cluster)
+            self.description = "a local dask cluster"
+        else:
+            self.client = Client(address, timeout=30)
+            self.description = f"the dask scheduler at {address}"
+
+    def map(self, fn, jobs, progress=None):  # noqa: D102
+        from dask.distributed import as_completed as dask_completed
+
+        del progress
+        futures = [self.client.submit(fn, job, pure=False) for job in jobs]
+        index = {f.key: i for i, f in enumerate(futures)}
+        try:
+            for future in dask_completed(futures):
+                yield index[future.key], future.result()
+        finally:
+            self.client.cancel(futures)
+
+    def close(self) -> None:  # noqa: D102
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+
+def make_executor(name: str | None) -> Executor:
+    """An executor by name (see the module docstring).
+
+    Raises:
+        terramech.errors.InputError: an unknown name, a bad worker count, or
+            dask missing.
+    """
+    if name is None or name == "inprocess":
+        return InProcessExecutor()
+    if name == "processes" or name.startswith("processes:"):
+        count = name.partition(":")[2]
+        if count and not count.isdigit():
+            raise InputError(
+                "executor", f"processes:N needs an integer N; got {name!r}."
+            )
+        return ProcessExecutor(int(count) if count else None)
+    if name == "dask":
+        return DaskExecutor()
+    for prefix in ("dask://", "tcp://"):
+        if name.startswith(prefix):
+            hostport = name.removeprefix(prefix)
+            host, _, port = hostport.rpartition(":")
+            if not host or not port.isdigit():
+                raise InputError(
+                    "executor",
+                    f"must read dask://HOST:PORT; got {name!r}. Give the scheduler's "
+                    "address, e.g. dask://10.0.0.5:8786.",
+                )
+            return DaskExecutor(f"tcp://{hostport}")
+    raise InputError(
+        "executor", f"must be one of {', '.join(EXECUTOR_NAMES)}; got {name!r}."
+    )

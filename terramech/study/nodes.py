@@ -1,0 +1,183 @@
+"""A study's nodes as model copies, run in lock-step chunks.
+
+Each node is a deterministic scenario (:func:`terramech.scenario.nodes.scenarios_at`)
+with its own model copy and, for a stochastic terrain, its own heightfield;
+a chunk of nodes is one lock-step batch
+(:func:`terramech.vehicle.batch.simulate_copies`). :func:`run_chunk` is what
+an executor runs (:mod:`terramech.study.executors`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from terramech.scenario.build import ground_of
+from terramech.scenario.document import Scenario
+from terramech.scenario.nodes import scenarios_at
+from terramech.vehicle.batch import Copy, simulate_copies
+from terramech.vehicle.outputs import WHEEL_OUTPUTS
+from terramech.vehicle.run import run_heightfield
+from terramech.vehicle.terrain import Heightfield, Stochastic, karhunen_loeve, sample
+
+__all__ = [
+    "NOMINAL_ID",
+    "ChunkJob",
+    "every_of",
+    "node_copies",
+    "run_chunk",
+    "run_nodes",
+]
+
+#: Id of the deterministic run among the nodes of a chunk.
+NOMINAL_ID = -1
+
+#: The results name of each wheel field a batch records (``load`` is
+#: ``wheel_load``).
+_WHEEL_NAMES = {o.field: o.name for o in WHEEL_OUTPUTS.values()}
+
+
+def _grid_key(s: Scenario):
+    v = s.vehicle
+    return (
+        float(v.cg_to_front_axle),
+        float(v.cg_to_rear_axle),
+        float(v.track_width),
+        s.run,
+        float(s.tire.radius),
+        float(s.resolution),
+    )
+
+
+def node_copies(scenarios: list[Scenario]) -> list[Copy]:
+    """The model copies of deterministic scenarios, as a single run builds them.
+
+    Each copy's heightfield is :func:`terramech.vehicle.run.run_heightfield` of its
+    terrain; copies with the same terrain and extent share one, and the
+    Karhunen-Loeve expansion of a stochastic terrain is computed once per
+    grid and evaluated at each copy's coordinates xi (as
+    :func:`terramech.vehicle.terrain.sample` does).
+    """
+    shared: dict = {}
+    fields: dict = {}
+    copies = []
+    for s in scenarios:
+        key = (s.terrain, *_grid_key(s))
+        hf = shared.get(key)
+        if hf is None and isinstance(s.terrain, Stochastic) and s.terrain.sigma > 0:
+            base_key = (replace(s.terrain, xi=None), *_grid_key(s))
+            if base_key not in fields:
+                flat = run_heightfield(
+                    replace(s.terrain, sigma=0.0),
+                    s.vehicle,
+                    s.run,
+                    radius=float(s.tire.radius),
+                    resolution=s.resolution,
+                )
+                x, y = flat.x, flat.y
+                kl = karhunen_loeve(s.terrain, (x[0], x[-1]), (y[0], y[-1]))
+                fields[base_key] = (flat, x, y, sample(s.terrain.mean, x, y), kl)
+            flat, x, y, mean, kl = fields[base_key]
+            hf = Heightfield.from_heights(
+                mean + kl.field(x, y, s.terrain.xi), flat.x_range, flat.y_range
+            )
+            shared[key] = hf
+        elif hf is None:
+            hf = run_heightfield(
+                s.terrain,
+                s.vehicle,
+                s.run,
+                radius=float(s.tire.radius),
+                resolution=s.resolution,
+            )
+            shared[key] = hf
+        copies.append(Copy(hf, s.vehicle, ground_of(s), s.run))
+    return copies
+
+
+def every_of(scenario: Scenario) -> int:
+    """Steps between recorded samples: the ``output_interval``, or every step."""
+    spec = scenario.uncertainty
+    interval = spec.output_interval if spec is not None else scenario.run.timestep
+    return max(1, round(interval / scenario.run.timestep))
+
+
+def run_nodes(
+    scenario: Scenario,
+    values: list[dict],
+    *,
+    every: int | None = None,
+    progress: Callable[[float], None] | None = None,
+    threads: int = 1,
+) -> dict[str, np.ndarray]:
+    """Run nodes of a scenario as one lock-step batch.
+
+    Args:
+        scenario: the study's scenario (parsed from TOML).
+        values: one ``{key path: value}`` per node (``{}``: the scenario as
+            written).
+        every: steps between recorded samples (default: the study's
+            ``output_interval``).
+        progress: called with the fraction of steps done.
+        threads: MuJoCo's batch threads (the results do not depend on it).
+
+    Returns:
+        Per-node arrays by name, each (m, ...): the outputs
+        (:data:`~terramech.vehicle.outputs.OUTPUTS`), travel,
+        mode, status, converged (m, T[, 4]), ``complete``, ``n_valid``,
+        ``message`` (m,) and ``time`` (m, T).
+    """
+    every = every_of(scenario) if every is None else every
+    copies = node_copies(scenarios_at(scenario, values))
+    result = simulate_copies(copies, every=every, progress=progress, nthread=threads)
+    arrays = {
+        "time": np.broadcast_to(result.time, (result.n_copies, result.time.size)),
+        "travel": result.travel,
+        "heave": result.heave,
+        "pitch": result.pitch,
+        "roll": result.roll,
+        "bounce": result.bounce,
+        "compression": result.compression,
+        "terrain_height": result.terrain_height,
+        "complete": result.complete,
+        "n_valid": result.n_valid,
+        "message": np.array(result.messages, dtype=str),
+    }
+    for name, array in result.wheel.items():
+        arrays[_WHEEL_NAMES.get(name, name)] = array
+    return arrays
+
+
+@dataclass(frozen=True, eq=False)
+class ChunkJob:
+    """One chunk of a study, as an executor ships it.
+
+    Attributes:
+        scenario: the study's scenario.
+        node_ids: the nodes' ids (:data:`NOMINAL_ID` for the deterministic
+            run), (m,).
+        values: the nodes' ``{key path: value}``.
+        every: steps between recorded samples.
+        threads: MuJoCo's batch threads in the worker.
+    """
+
+    scenario: Scenario
+    node_ids: np.ndarray
+    values: list[dict]
+    every: int
+    threads: int = 1
+
+
+def run_chunk(job: ChunkJob, progress=None) -> dict[str, np.ndarray]:
+    """Run one chunk (the function executors call); adds ``wall_time_s``."""
+    start = time.perf_counter()
+    arrays = run_nodes(
+        job.scenario, job.values, every=job.every, progress=progress,
+        threads=job.threads,
+    )  # fmt: skip
+    m = len(job.values)
+    arrays["wall_time_s"] = np.full(m, (time.perf_counter() - start) / m)
+    return arrays

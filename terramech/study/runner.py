@@ -1,0 +1,318 @@
+"""Uncertainty studies: a model copy per node, lock-step chunks, statistics.
+
+A scenario with an ``[uncertainty]`` table (:mod:`terramech.scenario.uncertainty`)
+is a study: the car is run at every node (collocation) or sample (Monte
+Carlo), in chunks (:mod:`terramech.study.nodes`) on an executor
+(:mod:`terramech.study.executors`), each finished chunk saved
+(:mod:`terramech.study.checkpoints`). The deterministic run (the scenario as
+written) rides along in the first chunk as one more copy. The statistics
+over the nodes are :mod:`terramech.study.moments`'; the results files
+(``results.nc``, ``summary.json``) :mod:`terramech.study.datasets`' and
+:mod:`terramech.study.write`'.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+import pc
+from terramech.errors import InputError, check_integer
+from terramech.progress import ProgressBar
+from terramech.scenario.build import terrain_info
+from terramech.scenario.document import Scenario
+from terramech.scenario.nodes import nominal
+from terramech.scenario.uncertainty import Nodes, Uncertainty
+from terramech.study.checkpoints import Checkpoints, study_key
+from terramech.study.executors import Executor, make_executor
+from terramech.study.moments import moments, rms
+from terramech.study.nodes import NOMINAL_ID, ChunkJob, every_of, run_chunk
+from terramech.vehicle.run import run_heightfield
+from terramech.vehicle.terrain import Stochastic
+from terramech.wheel.state import Mode
+
+__all__ = ["DEFAULT_CHUNK_SIZE", "StudyResult", "run_study"]
+
+#: Nodes per lock-step batch. Per node the soil solve costs little more in a
+#: batch of 256 than of 64, and a chunk is what a checkpoint saves.
+DEFAULT_CHUNK_SIZE = 64
+
+
+@dataclass(frozen=True, eq=False)
+class StudyResult:
+    """A finished (or partly failed) study.
+
+    Attributes:
+        scenario: the scenario (with its ``uncertainty``).
+        nodes: the nodes.
+        time: recorded times [s], (T,).
+        raw: per-node arrays by name, (n, T[, 4]) (see
+            :func:`terramech.study.nodes.run_nodes`).
+        deterministic: the deterministic run's arrays, (T[, 4]).
+        wall_time_s: wall-clock time of this invocation [s].
+        nodes_resumed: nodes loaded from checkpoints instead of run.
+        compute_time_s: summed chunk run times, resumed chunks included [s].
+        terrain: :func:`terramech.scenario.build.terrain_info` of the nominal grid.
+    """
+
+    scenario: Scenario
+    nodes: Nodes
+    time: np.ndarray
+    raw: dict[str, np.ndarray]
+    deterministic: dict[str, np.ndarray]
+    wall_time_s: float
+    nodes_resumed: int = 0
+    compute_time_s: float = 0.0
+    terrain: dict = field(default_factory=dict)
+    _stats: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def uncertainty(self) -> Uncertainty:
+        """The scenario's ``[uncertainty]``."""
+        return self.scenario.uncertainty
+
+    @property
+    def method(self) -> str:
+        """``"collocation"`` or ``"montecarlo"``."""
+        return self.uncertainty.method
+
+    @property
+    def complete(self) -> bool:
+        """Whether every node and the deterministic run ran to the end."""
+        return bool(np.all(self.raw["complete"])) and bool(
+            self.deterministic["complete"]
+        )
+
+    def failures(self) -> dict[int, str]:
+        """The nodes that stopped early, and why ({node id: message})."""
+        out = {
+            i: str(m)
+            for i, (ok, m) in enumerate(
+                zip(self.raw["complete"], self.raw["message"], strict=True)
+            )
+            if not ok
+        }
+        if not self.deterministic["complete"]:
+            out[NOMINAL_ID] = str(self.deterministic["message"])
+        return out
+
+    def moments(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Mean, std and accuracy estimate of an output, each (T[, 4]).
+
+        The accuracy estimate is the std's change from order - 1
+        (collocation; NaN at order 0) or the standard error of the mean
+        (Monte Carlo). Samples where a node has no value are NaN.
+        """
+        if name not in self._stats:
+            self._stats[name] = moments(self.uncertainty, self.nodes, self.raw[name])
+        return self._stats[name]
+
+    def mean(self, name: str) -> np.ndarray:
+        """The mean of an output over the nodes, (T[, 4])."""
+        return self.moments(name)[0]
+
+    def std(self, name: str) -> np.ndarray:
+        """The standard deviation of an output over the nodes, (T[, 4])."""
+        return self.moments(name)[1]
+
+    def mode_probability(self, mode: Mode) -> np.ndarray:
+        """Probability of each wheel being in a mode, (T, 4).
+
+        The weighted share of nodes (quadrature weights; ``1 / n`` for Monte
+        Carlo). A sparse grid's negative weights can push it slightly out of
+        [0, 1].
+        """
+        on = (self.raw["mode"] == mode).astype(float)
+        return np.tensordot(self.nodes.weights, on, axes=(0, 0))
+
+    def accuracy(self, name: str) -> float | None:
+        """The accuracy estimate's rms over the std's (None if undefined).
+
+        Collocation: the relative change of the std from order - 1.
+        Monte Carlo: the relative standard error of the mean, 1 / sqrt(n).
+        """
+        mean, std, error = self.moments(name)
+        scale = rms(std)
+        if not np.isfinite(scale) or not np.isfinite(rms(error)):
+            return None
+        if scale <= 1e-12 * rms(mean):  # no spread: rounding noise, as in pc
+            return 0.0
+        return float(rms(error) / scale)
+
+    def expansion(self, name: str, index: tuple[int, ...]) -> pc.Expansion:
+        """The collocation expansion of one output element, e.g. (t, wheel)."""
+        if self.method != "collocation":
+            raise InputError(
+                "method",
+                f"must be 'collocation' for an expansion; got {self.method!r}. Use "
+                "the node values (raw) of a Monte Carlo study directly.",
+            )
+        values = self.raw[name][(slice(None), *index)]
+        spec = self.uncertainty
+        return pc.fit_quadrature(
+            spec.joint, self.nodes.grid, values, spec.degree(), spec.basis()
+        )
+
+    def samples(self, name: str, index: tuple[int, ...], n: int = 10_000):
+        """Samples of an output element: the runs (Monte Carlo) or the surrogate.
+
+        NaN where a node has no value there (it stopped early).
+        """
+        if self.method == "montecarlo":
+            return self.raw[name][(slice(None), *index)]
+        if not np.all(np.isfinite(self.raw[name][(slice(None), *index)])):
+            return np.full(n, np.nan)
+        return self.expansion(name, index).sample(n, seed=0)
+
+
+def _chunks(ids: list[int], size: int) -> list[list[int]]:
+    return [ids[i : i + size] for i in range(0, len(ids), size)]
+
+
+def run_study(
+    scenario: Scenario,
+    out: str | os.PathLike | None = None,
+    *,
+    executor: str | Executor | None = None,
+    chunk_size: int | None = None,
+    threads: int = 1,
+    quiet: bool = True,
+    log: Callable[[str], None] | None = None,
+) -> StudyResult:
+    """Run an uncertainty study; with ``out``, checkpoint it and resume from it.
+
+    Args:
+        scenario: a scenario with an ``[uncertainty]`` table.
+        out: the output folder: finished chunks are saved under
+            ``out/checkpoints`` and reused by the next run of the same study
+            (nothing is written without it; call
+            :func:`terramech.study.write.write_study` for the results).
+        executor: a name for :func:`terramech.study.executors.make_executor`
+            (default in-process) or an executor (not closed here).
+        chunk_size: nodes per lock-step batch (default 64).
+        threads: MuJoCo's batch threads per worker (default 1): they share
+            out MuJoCo's part of each step (about half the step's time at
+            64 copies); the results are the same bit for bit.
+        quiet: no progress bar (it is drawn only on a terminal anyway).
+        log: called with one-line messages (resumed nodes, discarded
+            checkpoints).
+
+    Returns:
+        The study. Nodes that stopped early are NaN after their stop and
+        listed by :meth:`StudyResult.failures`.
+
+    Raises:
+        terramech.errors.InputError: a scenario without ``[uncertainty]``, a
+            bad chunk size, thread count or executor.
+    """
+    spec = scenario.uncertainty
+    if spec is None:
+        raise InputError(
+            "scenario",
+            "needs an [uncertainty] table for a study; got a deterministic one. Use "
+            "terramech.study.single.run_scenario for it.",
+        )
+    chunk_size = DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
+    check_integer(
+        "chunk_size", chunk_size, 1,
+        fix="Give the number of nodes per lock-step batch (default 64).",
+    )  # fmt: skip
+    check_integer(
+        "threads", threads, 1,
+        fix="Give MuJoCo's threads per lock-step batch (at most the machine's cores).",
+    )  # fmt: skip
+    log = log or (lambda message: None)
+    start = time.perf_counter()
+    nodes = spec.nodes()
+    every = every_of(scenario)
+    n = nodes.n_nodes
+    done: dict[int, dict[str, np.ndarray]] = {}
+    checkpoints = None
+    if out is not None:
+        key = study_key(scenario.text, nodes.points, every)
+        checkpoints = Checkpoints(Path(out) / "checkpoints", key, n)
+        done = checkpoints.open()
+        if checkpoints.discarded:
+            log(
+                f"removed {checkpoints.discarded} checkpoint files of another study "
+                f"in {checkpoints.folder}"
+            )
+    resumed = sum(1 for i in done if i >= 0)
+    if resumed:
+        log(f"reused {resumed} nodes from checkpoints in {checkpoints.folder}")
+    todo = [i for i in range(n) if i not in done]
+    groups = _chunks(todo, chunk_size)
+    if NOMINAL_ID not in done:
+        if groups:
+            groups[0] = [NOMINAL_ID, *groups[0]]
+        else:
+            groups = [[NOMINAL_ID]]
+    jobs = [
+        ChunkJob(
+            scenario=scenario,
+            node_ids=np.array(g),
+            values=[{} if i == NOMINAL_ID else nodes.values(i) for i in g],
+            every=every,
+            threads=threads,
+        )
+        for g in groups
+    ]
+    bar = ProgressBar(n, resumed, enabled=not quiet)
+    finished = float(resumed)
+
+    def progress(index: int, fraction: float) -> None:
+        real = sum(1 for i in groups[index] if i >= 0)
+        bar.update(finished + fraction * real)
+
+    own = not isinstance(executor, Executor)
+    ex = make_executor(executor) if own else executor
+    try:
+        for index, arrays in ex.map(run_chunk, jobs, progress):
+            ids = jobs[index].node_ids
+            if checkpoints is not None:
+                checkpoints.save(ids, arrays)
+            for j, node in enumerate(ids.tolist()):
+                done[int(node)] = {k: v[j] for k, v in arrays.items()}
+            finished += sum(1 for i in ids if i >= 0)
+            bar.update(finished, force=True)
+    finally:
+        bar.close()
+        if own:
+            ex.close()
+    raw = {k: np.stack([done[i][k] for i in range(n)]) for k in done[NOMINAL_ID]}
+    deterministic = done[NOMINAL_ID]
+    time_axis = np.asarray(deterministic.pop("time"))
+    raw.pop("time")
+    compute = float(np.sum(raw["wall_time_s"])) + float(deterministic["wall_time_s"])
+    terrain = _terrain_info(scenario)
+    return StudyResult(
+        scenario=scenario,
+        nodes=nodes,
+        time=time_axis,
+        raw=raw,
+        deterministic=deterministic,
+        wall_time_s=time.perf_counter() - start,
+        nodes_resumed=resumed,
+        compute_time_s=compute,
+        terrain=terrain,
+    )
+
+
+def _terrain_info(scenario: Scenario) -> dict:
+    s = nominal(scenario)
+    hf = run_heightfield(
+        replace(s.terrain, sigma=0.0)
+        if isinstance(s.terrain, Stochastic)
+        else s.terrain,
+        s.vehicle,
+        s.run,
+        radius=float(s.tire.radius),
+        resolution=s.resolution,
+    )
+    info = terrain_info(s, hf)
+    return info

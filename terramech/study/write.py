@@ -1,0 +1,74 @@
+"""Writing results: ``results.nc`` and ``summary.json``, atomically.
+
+Every file is written to a temporary name and moved into place, so after a
+crash a result is either whole or absent. The figures of a run or a study
+are :mod:`terramech.viz`'s (``terramech run`` writes both).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from terramech.files import atomic_path, write_text
+from terramech.scenario.document import Scenario
+from terramech.study.datasets import (
+    study_summary,
+    summary,
+    to_dataset,
+    to_study_dataset,
+)
+from terramech.study.runner import StudyResult
+from terramech.vehicle.outputs import OUTPUTS
+from terramech.vehicle.result import CarResult
+
+__all__ = ["write_results", "write_study"]
+
+
+def write_results(
+    out: str | os.PathLike,
+    result: CarResult,
+    scenario: Scenario,
+    *,
+    wall_time_s: float,
+    terrain: dict | None = None,
+) -> dict[str, Path]:
+    """Write a run's ``results.nc`` and ``summary.json`` into ``out``.
+
+    Returns:
+        The paths written, by kind (``results``, ``summary``).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"results": out / "results.nc", "summary": out / "summary.json"}
+    ds = to_dataset(result, scenario, wall_time_s=wall_time_s)
+    with atomic_path(paths["results"]) as tmp:
+        ds.to_netcdf(tmp, engine="netcdf4")
+    text = summary(result, scenario, wall_time_s=wall_time_s, terrain=terrain)
+    write_text(paths["summary"], json.dumps(text, indent=2) + "\n")
+    return paths
+
+
+def write_study(out: str | os.PathLike, result: StudyResult) -> dict[str, Path]:
+    """Write a study's ``results.nc`` and ``summary.json`` into ``out``.
+
+    The raw per-node variables are compressed (zlib, level 1).
+
+    Returns:
+        The paths written, by kind (``results``, ``summary``).
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ds = to_study_dataset(result)
+    paths = {"results": out / "results.nc", "summary": out / "summary.json"}
+    raw = {"node", "mode", "converged", *OUTPUTS}
+    encoding = {
+        name: {"zlib": True, "complevel": 1, "shuffle": True}
+        for name in ds.data_vars
+        if name in raw and "node" in ds[name].dims
+    }
+    with atomic_path(paths["results"]) as tmp:
+        ds.to_netcdf(tmp, engine="netcdf4", encoding=encoding)
+    write_text(paths["summary"], json.dumps(study_summary(result), indent=2) + "\n")
+    return paths

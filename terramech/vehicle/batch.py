@@ -1,0 +1,426 @@
+"""Many model copies of the car stepped in lock step, one soil solve per step.
+
+Every copy is its own ``MjModel`` (its vehicle applied by
+:func:`terramech.vehicle.model.apply_vehicle`, with the constants
+``mj_setConst`` derives from the masses, and its own heightfield), and all
+of them run in one ``mujoco.batch.Batch`` (``set_models``) stepped with
+``stage=mjSTAGE_VEL``, which equals ``mj_step1``/``mj_step2`` bit for bit
+(docs/model.md §11). Between two steps the wheels of every copy go through
+ONE coupling step (:class:`terramech.vehicle.coupling.CarCoupling`): the
+soil, tire and vehicle fields are stacked, one value per copy, so a wheel of
+copy i sees exactly the numbers it would see alone.
+
+The arithmetic of each copy is the arithmetic of
+:func:`terramech.vehicle.simulate.simulate` for that copy alone, so
+:func:`simulate_copies` of one copy returns the deterministic run bit for
+bit, and a batch equals its copies run one at a time. The stacked ground is
+built once per batch, so its wheel table (:mod:`terramech.wheel.table`) is
+tabulated once for all the copies' soils, one row per distinct soil; the
+rest gaps stop each copy's refinement when its own four wheels are done
+(:meth:`terramech.wheel.ground.SoilGround.rest_gap`), as that copy alone
+would.
+
+Two limits: copies of one batch share one wheel-table grid, which spans the
+largest tire radius among them, so with an uncertain ``tire.radius`` a
+batch agrees with its copies alone to the table's accuracy (1e-6 of the
+load) rather than bit for bit; and all copies need one time step and
+duration (they step together).
+
+A copy that fails (a non-finite state, a root find that did not converge,
+a MuJoCo warning) stops there, as :func:`~terramech.vehicle.simulate.simulate`
+does with ``raise_on_failure=False``: its later samples are NaN, it is
+marked incomplete with the message ``simulate`` would give, and the other
+copies go on (the stopped copy stays in the coupling, solved as airborne,
+so that the call keeps its shape and its table).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from terramech.errors import InputError, check_integer
+from terramech.fields import params
+from terramech.vehicle.coupling import CarCoupling
+from terramech.vehicle.model import (
+    CarModel,
+    apply_vehicle,
+    load_model,
+    set_rest,
+    warnings_message,
+    write_heightfield,
+)
+from terramech.vehicle.params import Vehicle
+from terramech.vehicle.recorder import Recorder
+from terramech.vehicle.result import CarResult
+from terramech.vehicle.run import Run, wheel_terrain_heights
+from terramech.vehicle.terrain import Heightfield
+from terramech.wheel.ground import Ground, RigidGround, SoilGround
+from terramech.wheel.soil import Soil
+from terramech.wheel.state import RECORDED_FIELDS
+from terramech.wheel.tire import Tire
+
+__all__ = ["CopiesResult", "Copy", "simulate_copies"]
+
+_VEL = mujoco.mjtStage.mjSTAGE_VEL
+
+
+@dataclass(frozen=True, eq=False)
+class Copy:
+    """One model copy: what :func:`~terramech.vehicle.simulate.simulate` takes.
+
+    Attributes:
+        heightfield: the grid the copy drives on (and draws).
+        vehicle: the vehicle; numbers only.
+        ground: :class:`~terramech.wheel.ground.SoilGround` or
+            :class:`~terramech.wheel.ground.RigidGround`; numbers only.
+        run: speed, start, duration and time step. Every copy of a batch
+            needs the same time step and number of steps.
+    """
+
+    heightfield: Heightfield
+    vehicle: Vehicle
+    ground: Ground
+    run: Run
+
+
+@dataclass(frozen=True, eq=False)
+class CopiesResult:
+    """Time series of n copies, recorded every ``every`` steps (T samples).
+
+    Attributes:
+        time: t [s], (T,).
+        travel: the centre of mass's x, ``x0 + v t`` [m], (n, T).
+        heave: z2 [m], (n, T).
+        pitch: theta [rad], (n, T).
+        roll: phi [rad], (n, T).
+        bounce: wheel-centre heights Z_i [m], (n, T, 4).
+        compression: suspension compressions [m], (n, T, 4).
+        terrain_height: h_i under the wheels [m], (n, T, 4).
+        wheel: the recorded wheel fields
+            (:data:`~terramech.wheel.state.RECORDED_FIELDS`) by name, each
+            (n, T, 4).
+        complete: whether each copy ran to the end, (n,).
+        messages: why each incomplete copy stopped ('' when complete), (n,).
+        n_valid: recorded samples of each copy before it stopped, (n,).
+        every: steps between two samples.
+    """
+
+    time: np.ndarray
+    travel: np.ndarray
+    heave: np.ndarray
+    pitch: np.ndarray
+    roll: np.ndarray
+    bounce: np.ndarray
+    compression: np.ndarray
+    terrain_height: np.ndarray
+    wheel: dict[str, np.ndarray]
+    complete: np.ndarray
+    messages: tuple[str, ...]
+    n_valid: np.ndarray
+    every: int
+
+    @property
+    def n_copies(self) -> int:
+        """n, the number of copies."""
+        return int(self.complete.size)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every per-copy array by name (wheel fields without a prefix)."""
+        out = {
+            f.name: getattr(self, f.name)
+            for f in fields(self)
+            if f.name not in ("time", "wheel", "messages", "every")
+        }
+        out.update(self.wheel)
+        return out
+
+
+def _stack(objects: Sequence, cls, names: Sequence[str], trailing: tuple, **extra):
+    """One dataclass whose numeric fields hold every object's value, (n, *trailing).
+
+    A field equal in every object stays the objects' own number; one that
+    differs becomes an array with a value per object. Either way each copy's
+    element is its own float, so the arithmetic per copy is unchanged.
+    """
+    values = {}
+    for name in names:
+        column = [getattr(o, name) for o in objects]
+        if all(np.ndim(v) == 0 for v in column) and len(set(column)) == 1:
+            values[name] = column[0]
+        else:
+            values[name] = np.asarray(column, dtype=float).reshape(
+                len(objects), *trailing
+            )
+    return cls(**values, **extra)
+
+
+_VEHICLE_NUMBERS = tuple(params(Vehicle))
+_TIRE_NUMBERS = tuple(params(Tire))
+_SOIL_NUMBERS = tuple(params(Soil))
+
+
+def _stacked_vehicle(vehicles: Sequence[Vehicle]) -> Vehicle:
+    dampers = {v.damper for v in vehicles}
+    if len(dampers) != 1:
+        raise InputError(
+            "vehicle.damper",
+            f"must be the same in every copy of a batch; got {sorted(dampers)}. Run "
+            "copies with different dampers in separate batches.",
+        )
+    return _stack(vehicles, Vehicle, _VEHICLE_NUMBERS, (), damper=vehicles[0].damper)
+
+
+def _stacked_ground(grounds: Sequence[Ground]) -> Ground:
+    kinds = {type(g) for g in grounds}
+    if len(kinds) != 1:
+        raise InputError(
+            "ground",
+            "must be of one kind (soil or rigid) in every copy of a batch; got "
+            f"{sorted(k.__name__ for k in kinds)}. Run them in separate batches.",
+        )
+    tire = _stack([g.tire for g in grounds], Tire, _TIRE_NUMBERS, (1,))
+    if isinstance(grounds[0], RigidGround):
+        return RigidGround(tire=tire)
+    settings = {(g.rtol, g.method) for g in grounds}
+    if len(settings) != 1:
+        raise InputError(
+            "ground",
+            "rtol and method must be the same in every copy of a batch; got "
+            f"{sorted(settings, key=str)}. Run them in separate batches.",
+        )
+    soil = _stack([g.soil for g in grounds], Soil, _SOIL_NUMBERS, (1,))
+    return SoilGround(
+        soil=soil, tire=tire, rtol=grounds[0].rtol, method=grounds[0].method
+    )
+
+
+def _models(copies: Sequence[Copy]) -> list[mujoco.MjModel]:
+    """A model per copy: compiled once per grid shape, then copied and edited.
+
+    A copy of a compiled model with another vehicle applied
+    (:func:`~terramech.vehicle.model.apply_vehicle` rewrites every vehicle
+    field and calls ``mj_setConst``) and its own heightfield written equals
+    the model :func:`~terramech.vehicle.model.load_model` compiles for that
+    copy.
+    """
+    compiled: dict[tuple[int, int], tuple[mujoco.MjModel, Heightfield]] = {}
+    # Copies on one grid with equal vehicles share one model: MuJoCo only
+    # reads a model while stepping, and a study's nodes often differ in the
+    # soil alone.
+    shared: dict[tuple, mujoco.MjModel] = {}
+    models = []
+    for c in copies:
+        hf = c.heightfield
+        try:
+            same = (id(hf), c.vehicle, c.run.timestep)
+            hash(same)
+        except TypeError:  # a vehicle holding arrays: no sharing
+            same = None
+        if same is not None and same in shared:
+            models.append(shared[same])
+            continue
+        key = hf.data.shape
+        if key not in compiled:
+            model = load_model(c.vehicle, hf)
+            compiled[key] = (model, hf)
+        else:
+            base, base_hf = compiled[key]
+            model = copy.copy(base)
+            if hf is not base_hf:
+                _write_grid(model, hf)
+            apply_vehicle(model, c.vehicle)
+        model.opt.timestep = c.run.timestep
+        models.append(model)
+        if same is not None:
+            shared[same] = model
+    return models
+
+
+def _write_grid(model: mujoco.MjModel, hf: Heightfield) -> None:
+    """A heightfield of the compiled shape: its data, elevation and position."""
+    write_heightfield(model, hf)
+    hid = model.hfield("terrain").id
+    model.hfield_size[hid] = hf.size
+    for g in np.flatnonzero(model.geom_dataid == hid):
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_HFIELD:
+            model.geom_pos[g] = hf.center
+
+
+def _check_runs(copies: Sequence[Copy]) -> Run:
+    if not copies:
+        raise InputError("copies", "must hold at least one Copy; got none.")
+    run = copies[0].run
+    for i, c in enumerate(copies):
+        if c.run.integrator != "euler":
+            raise InputError(
+                "run.integrator",
+                f"= {c.run.integrator!r} in copy {i}; copies step in lock step with "
+                "semi-implicit Euler (mujoco.batch runs the coupling between "
+                "MuJoCo's half steps and refuses Python callbacks). Use "
+                "integrator='euler', or terramech.vehicle.simulate.simulate for an "
+                "RK4 run.",
+            )
+        if c.run.timestep != run.timestep or c.run.n_steps != run.n_steps:
+            raise InputError(
+                "run",
+                f"must step in lock step in every copy: copy {i} has run.timestep = "
+                f"{c.run.timestep:g} s and {c.run.n_steps} steps, copy 0 "
+                f"{run.timestep:g} s and {run.n_steps}. Give all copies one time "
+                "step and duration.",
+            )
+    return run
+
+
+def simulate_copies(
+    copies: Sequence[Copy],
+    *,
+    every: int = 1,
+    nthread: int = 1,
+    progress: Callable[[float], None] | None = None,
+) -> CopiesResult:
+    """Drive n copies of the car in lock step (docs/model.md §4b and §11).
+
+    Each copy starts at rest on its ground, as in
+    :func:`terramech.vehicle.simulate.simulate`, and each step couples the
+    wheels of all copies in one :class:`~terramech.vehicle.coupling.CarCoupling`
+    step.
+
+    Args:
+        copies: the copies; all with one time step and number of steps, one
+            damper law, one kind of ground.
+        every: record every ``every``-th step (step 0 always), >= 1.
+        nthread: threads of the MuJoCo batch (the coupling runs in this
+            thread).
+        progress: called now and then with the fraction of steps done.
+
+    Returns:
+        The time series of every copy. A copy of one is
+        :func:`~terramech.vehicle.simulate.simulate`'s run, sample for sample.
+
+    Raises:
+        terramech.errors.InputError: copies that cannot step together, or a
+            run leaving its heightfield.
+
+    >>> from terramech.vehicle.run import run_heightfield
+    >>> from terramech.vehicle.terrain import Flat
+    >>> v, run = Vehicle(), Run(duration=0.01)
+    >>> c = Copy(run_heightfield(Flat(), v, run), v, RigidGround(), run)
+    >>> out = simulate_copies([c, c])
+    >>> out.heave.shape, bool(out.complete.all())
+    ((2, 11), True)
+    """
+    every = check_integer("every", every, 1, fix="Record every step with 1.")
+    run = _check_runs(copies)
+    n = len(copies)
+    vehicle_all = _stacked_vehicle([c.vehicle for c in copies])
+    ground_all = _stacked_ground([c.ground for c in copies])
+    heights = np.stack(_terrain_heights(copies), axis=1)  # (n_steps + 1, n, 4)
+    travel = np.stack([c.run.travel(c.run.times()) for c in copies])  # (n, T_all)
+    models = _models(copies)
+    names = CarModel.of(models[0])
+
+    batch = mujoco.batch.Batch(models[0], n, nthread=nthread, persistent=True)
+    batch.set_models(models)
+    qpos, qvel = batch.bind("qpos"), batch.bind("qvel")
+    xfrc, qfrc = batch.bind("xfrc_applied"), batch.bind("qfrc_applied")
+    k1 = np.asarray(vehicle_all.tire_stiffness, dtype=float)[..., None]
+    loads = np.broadcast_to(vehicle_all.static_tire_loads(), (n, 4))
+    gap0, warm = ground_all.rest_gap(loads, k1)
+    scratch = _rest(copies, models, names, heights[0], gap0, qpos, qvel)
+    batch.forward(stage=_VEL)
+    xipos = batch.bind("xipos")
+    coupling = CarCoupling(names, vehicle_all, ground_all, warm)
+
+    steps = np.arange(0, run.n_steps + 1, every)
+    rec = Recorder(names, n, steps.size, RECORDED_FIELDS)
+    n_valid = np.zeros(n, dtype=int)
+    messages = [""] * n
+    running = np.ones(n, dtype=bool)
+    active = None  # the running copies once one has stopped
+    report = max(1, run.n_steps // 100)
+    for k in range(run.n_steps + 1):
+        step = coupling.step(xipos, qvel, heights[k], xfrc, qfrc,
+                             None if active is None else running)  # fmt: skip
+        if not step.sound:
+            bad = running & step.failed()
+            for i in np.flatnonzero(bad):
+                messages[i] = step.message(int(i), float(k * run.timestep))
+            if bad.any():
+                running &= ~bad
+                active = np.flatnonzero(running)
+                if active.size == 0:
+                    break
+        if k % every == 0:
+            rec.add(qpos, step)
+            n_valid[running] = k // every + 1
+        if k < run.n_steps:
+            if active is None:  # basic slicing while every copy runs
+                batch.step(stage=_VEL)
+            else:
+                batch.step(ids=active, stage=_VEL)
+        if progress is not None and (k % report == 0 or k == run.n_steps):
+            progress(k / run.n_steps)
+    written = rec.n_recorded
+    arrays = rec.finish(
+        n_valid, travel[:, steps[:written]], np.moveaxis(heights[steps[:written]], 0, 1)
+    )
+    for i in np.flatnonzero(running):  # MuJoCo's warnings, as simulate reports them
+        message = warnings_message(batch.get_data(int(i), data=scratch[id(models[i])]))
+        if message:
+            messages[i] = message
+    return CopiesResult(
+        time=steps * run.timestep,
+        **{name: arrays[name] for name in CarResult.car_fields()},
+        wheel={name: arrays[name] for name in RECORDED_FIELDS},
+        complete=np.array([not m for m in messages]),
+        messages=tuple(messages),
+        n_valid=n_valid,
+        every=every,
+    )
+
+
+def _rest(copies, models, names, h0, gap0, qpos, qvel) -> dict[int, mujoco.MjData]:
+    """Every copy at rest on its ground; equal copies share one placement.
+
+    Returns:
+        One scratch ``MjData`` per distinct model.
+    """
+    scratch: dict[int, mujoco.MjData] = {}
+    rests: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+    for i, c in enumerate(copies):
+        target = h0[i] + float(c.ground.tire.radius) - gap0[i]
+        try:
+            key = (id(models[i]), c.vehicle, target.tobytes())
+            hash(key)
+        except TypeError:  # a vehicle holding arrays
+            key = (i,)
+        if key not in rests:
+            data = scratch.get(id(models[i]))
+            if data is None:
+                data = scratch[id(models[i])] = mujoco.MjData(models[i])
+            set_rest(models[i], data, names, c.vehicle, target)
+            rests[key] = (data.qpos.copy(), data.qvel.copy())
+        qpos[i], qvel[i] = rests[key]
+    return scratch
+
+
+def _terrain_heights(copies: Sequence[Copy]) -> list[np.ndarray]:
+    """Every copy's (n_steps + 1, 4) terrain heights, once per distinct input."""
+    known: dict = {}
+    out = []
+    for c in copies:
+        try:
+            key = (id(c.heightfield), c.vehicle, c.run)
+            hash(key)
+        except TypeError:  # a vehicle holding arrays
+            key = object()
+        if key not in known:
+            known[key] = wheel_terrain_heights(c.heightfield, c.vehicle, c.run)
+        out.append(known[key])
+    return out

@@ -1,0 +1,200 @@
+"""How a car is driven: a prescribed speed, a start, a length and a time step.
+
+The car moves forward at a prescribed speed v without a degree of freedom
+for it (docs/model.md §2): wheel i reads the terrain at
+``x = x0 + v t + x_i, y = y_i``, so the terrain heights under the wheels are
+known before the run (:func:`terrain_at`). Pure: numpy only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from terramech.errors import InputError
+from terramech.fields import check_params, choice, param
+from terramech.vehicle.params import Vehicle
+from terramech.vehicle.terrain import (
+    DEFAULT_RESOLUTION,
+    Heightfield,
+    Terrain,
+    heightfield,
+)
+from terramech.wheel.ground import Ground, SoilGround
+
+__all__ = [
+    "INTEGRATORS",
+    "MAX_DURATION",
+    "Run",
+    "run_heightfield",
+    "run_inputs",
+    "terrain_at",
+    "wheel_terrain_heights",
+]
+
+#: MuJoCo integrators a :class:`Run` can use.
+INTEGRATORS = ("euler", "rk4")
+
+#: Longest run accepted [s].
+MAX_DURATION = 3600.0
+
+_FIX = "docs/model.md §8: 10 or 20 m/s, 5 s, 1 ms."
+_LOCK_STEP = "all nodes step in lock step, with one {}"
+
+
+@dataclass(frozen=True)
+class Run:
+    """How the car is driven: prescribed speed, start, length and step.
+
+    Attributes:
+        speed: forward speed v [m/s], >= 0. Default 10.
+        duration: simulated time [s], in (0, 3600]. Default 5 (docs/model.md
+            §8).
+        start_x: x0, the centre of mass's x at t = 0 [m]. Default 0.
+        timestep: MuJoCo time step [s], in (0, 0.01]. Default 1 ms.
+        integrator: MuJoCo's integrator, ``"euler"`` (default: semi-implicit
+            Euler, the coupling once per step between ``mj_step1`` and
+            ``mj_step2``; first order) or ``"rk4"`` (MuJoCo's 4th-order
+            Runge-Kutta, the coupling at each of its four stages through
+            MuJoCo's control callback). ``"rk4"`` runs one model at a time:
+            lock-step copies (studies) need ``"euler"``. The README's
+            Performance section gives the accuracy of each.
+    """
+
+    speed: float = param(10.0, "m/s", low=0.0, scalar=True, fix=_FIX)
+    duration: float = param(
+        5.0, "s", low=0.0, high=MAX_DURATION, low_open=True, scalar=True,
+        uncertain=False, fixed=_LOCK_STEP.format("duration"),
+        fix="Split longer studies into several runs.",
+    )  # fmt: skip
+    start_x: float = param(0.0, "m", scalar=True, fix=_FIX)
+    timestep: float = param(
+        1.0e-3, "s", low=0.0, high=0.01, low_open=True, scalar=True,
+        uncertain=False, fixed=_LOCK_STEP.format("time step"), fix=_FIX,
+    )  # fmt: skip
+    integrator: str = choice(
+        "euler", INTEGRATORS,
+        fix="'euler' (1 ms) is the default and what studies use; 'rk4' is 4th "
+        "order (one run at a time, 5 ms steps).",
+    )  # fmt: skip
+
+    def __post_init__(self) -> None:
+        check_params(self, "run")
+
+    @property
+    def n_steps(self) -> int:
+        """Number of MuJoCo steps, ``round(duration / timestep)``."""
+        return max(1, round(self.duration / self.timestep))
+
+    def times(self) -> np.ndarray:
+        """The recorded times [s], (n_steps + 1,): 0, dt, ..., n_steps dt."""
+        return np.arange(self.n_steps + 1) * self.timestep
+
+    def travel(self, time: ArrayLike) -> np.ndarray:
+        """The centre of mass's x [m] at times [s]: ``x0 + v t``."""
+        return self.start_x + self.speed * np.asarray(time, dtype=float)
+
+
+def run_heightfield(
+    terrain: Terrain,
+    vehicle: Vehicle,
+    run: Run,
+    *,
+    radius: float = 0.5,
+    half_width: float = 3.0,
+    margin: float = 2.0,
+    resolution: float = DEFAULT_RESOLUTION,
+) -> Heightfield:
+    """A heightfield covering a run, with room to draw the car.
+
+    x spans ``x0 - b - R - margin`` to ``x0 + v T + a + R + margin``: every
+    wheel position of the run plus the car's length; y spans
+    ``max(half_width, B/2 + R + margin)`` either side.
+
+    Args:
+        terrain: the terrain to sample.
+        vehicle: the vehicle (its axle distances and track).
+        run: the run (start, speed, duration).
+        radius: tire radius R [m], for the margins.
+        half_width: half the grid's width [m].
+        margin: extra length beyond the wheels [m].
+        resolution: grid spacing [m] (default 0.05).
+
+    Returns:
+        The heightfield.
+    """
+    a, b = (
+        float(np.max(vehicle.cg_to_front_axle)),
+        float(np.max(vehicle.cg_to_rear_axle)),
+    )
+    half_track = float(np.max(vehicle.track_width)) / 2.0
+    x_min = run.start_x - b - radius - margin
+    x_max = run.start_x + run.speed * run.duration + a + radius + margin
+    half = max(half_width, half_track + radius + margin)
+    return heightfield(
+        terrain, x_range=(x_min, x_max), y_range=(-half, half), resolution=resolution
+    )
+
+
+def run_inputs(
+    terrain: Terrain | Heightfield,
+    vehicle: Vehicle | None,
+    ground: Ground | None,
+    run: Run | None,
+) -> tuple[Vehicle, Ground, Run, Heightfield]:
+    """The defaults of a run filled in, and the heightfield it drives on.
+
+    Shared by :func:`terramech.vehicle.simulate.simulate` and
+    :func:`terramech.vehicle.ode.simulate_ode`: a terrain is sampled with
+    :func:`run_heightfield` for the ground's tire.
+
+    Args:
+        terrain: a terrain, or a heightfield covering the run.
+        vehicle: the vehicle, or None for :class:`Vehicle`.
+        ground: a :class:`~terramech.wheel.ground.SoilGround` or
+            :class:`~terramech.wheel.ground.RigidGround`, or None for the
+            default soil.
+        run: the run, or None for :class:`Run`.
+
+    Returns:
+        ``(vehicle, ground, run, heightfield)``.
+    """
+    vehicle = Vehicle() if vehicle is None else vehicle
+    ground = SoilGround() if ground is None else ground
+    run = Run() if run is None else run
+    hf = (
+        terrain
+        if isinstance(terrain, Heightfield)
+        else run_heightfield(terrain, vehicle, run, radius=float(ground.tire.radius))
+    )
+    return vehicle, ground, run, hf
+
+
+def terrain_at(hf: Heightfield, vehicle: Vehicle, run: Run, times) -> np.ndarray:
+    """h_i under each wheel at times [s], (T, 4): at ``x0 + v t + x_i, y_i``.
+
+    Raises:
+        terramech.errors.InputError: if a wheel leaves the heightfield.
+    """
+    x = run.travel(times)[:, None] + vehicle.corner_x()
+    y = np.broadcast_to(vehicle.corner_y(), x.shape)
+    try:
+        return hf.height(x, y)
+    except InputError as error:
+        raise InputError(
+            "run",
+            f"leaves the heightfield: {error} Use run_heightfield(terrain, vehicle, "
+            "run) to build one that covers it.",
+            label="the run",
+        ) from None
+
+
+def wheel_terrain_heights(hf: Heightfield, vehicle: Vehicle, run: Run) -> np.ndarray:
+    """h_i under each wheel at every recorded time [m], (n_steps + 1, 4).
+
+    Raises:
+        terramech.errors.InputError: if a wheel leaves the heightfield.
+    """
+    return terrain_at(hf, vehicle, run, run.times())

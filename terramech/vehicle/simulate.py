@@ -1,0 +1,288 @@
+"""One run of the 7-DOF MuJoCo car on a heightfield, coupled to the soil.
+
+The model is ``mjcf/scene.xml`` (:func:`terramech.vehicle.model.load_model`);
+MuJoCo integrates the tree, the preloaded cubic springs and the linear
+dampers natively. Each step runs the car's coupling
+(:class:`~terramech.vehicle.coupling.CarCoupling`: the wheel heights in, the
+tire loads and the MR damper forces out; docs/model.md §11):
+
+- ``Run(integrator="euler")``, semi-implicit Euler: ``mj_step1``, the
+  coupling, ``mj_step2``; what lock-step copies use
+  (:mod:`terramech.vehicle.batch`).
+- ``Run(integrator="rk4")``: MuJoCo's RK4 with the coupling as its control
+  callback at each of its four stages; fourth order, for single accurate
+  runs.
+
+The car moves forward at a prescribed speed without a degree of freedom for
+it; wheel i reads the terrain at ``x = x0 + v t + x_i, y = y_i``
+(:func:`terramech.vehicle.run.terrain_at`), so those heights are known
+before the run. The physics runs in the car's own frame (the mocap body
+``carrier`` stays at the origin): moving it would change nothing physical
+but the last bits (a ``mujoco.batch`` step reading moved mocap bodies
+differs from ``mj_step1``/``mj_step2`` by 1e-22), and a run here is meant
+to equal a batch copy bit for bit. :func:`~terramech.vehicle.model.place_car`
+puts the carrier where a replay draws the car.
+
+:func:`coupled_control` installs the same coupling as MuJoCo's control
+callback for people stepping MuJoCo themselves.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
+import mujoco
+import numpy as np
+from numpy.typing import ArrayLike
+
+from terramech.vehicle.coupling import CarCoupling
+from terramech.vehicle.model import (
+    CarModel,
+    load_model,
+    place_state,
+    set_rest,
+    warnings_message,
+)
+from terramech.vehicle.params import Vehicle
+from terramech.vehicle.recorder import Recorder
+from terramech.vehicle.result import CarResult, RunStopped, SimulationError
+from terramech.vehicle.run import Run, run_inputs, terrain_at, wheel_terrain_heights
+from terramech.vehicle.terrain import Heightfield, Terrain
+from terramech.wheel.ground import Ground, SoilGround
+from terramech.wheel.state import VALUE_FIELDS
+
+__all__ = ["coupled_control", "simulate"]
+
+_ALL_FIELDS = ("mode", "status", "converged", *VALUE_FIELDS)
+
+
+def simulate(
+    terrain: Terrain | Heightfield,
+    *,
+    vehicle: Vehicle | None = None,
+    ground: Ground | None = None,
+    run: Run | None = None,
+    model: mujoco.MjModel | None = None,
+    initial_state: ArrayLike | None = None,
+    raise_on_failure: bool = True,
+) -> CarResult:
+    """Drive the MuJoCo car over a terrain (docs/model.md §4b and §11).
+
+    The car starts at rest on the ground (every tire carrying its static
+    load ``F0_i + m1 g`` at the sinkage that load gives), then moves forward
+    at the run's speed.
+
+    Args:
+        terrain: a terrain (sampled with
+            :func:`~terramech.vehicle.run.run_heightfield` at 0.05 m) or a
+            :class:`~terramech.vehicle.terrain.Heightfield` covering the run.
+        vehicle: the vehicle (default :class:`~terramech.vehicle.params.Vehicle`);
+            numbers only.
+        ground: :class:`~terramech.wheel.ground.SoilGround` (default) or
+            :class:`~terramech.wheel.ground.RigidGround`.
+        run: speed, duration, start and time step (default
+            :class:`~terramech.vehicle.run.Run`).
+        model: a model from :func:`~terramech.vehicle.model.load_model` to
+            reuse; it must have been compiled for this vehicle (its
+            heightfield is only drawn).
+        initial_state: start here instead of at rest: ``z2, theta, phi,
+            Z_1..Z_4`` and their rates (14,), as in :mod:`terramech.vehicle.ode`.
+        raise_on_failure: raise :class:`~terramech.vehicle.result.SimulationError`
+            (carrying the partial result) when a state turns non-finite or a
+            root find fails; False returns the partial result with
+            ``complete`` False.
+
+    Returns:
+        The time series, sampled every step (T = n_steps + 1).
+
+    Raises:
+        terramech.vehicle.result.SimulationError: see ``raise_on_failure``.
+        terramech.errors.InputError: if the run leaves the heightfield.
+    """
+    vehicle, ground, run, hf = run_inputs(terrain, vehicle, ground, run)
+    heights = wheel_terrain_heights(hf, vehicle, run)
+    if model is None:
+        model = load_model(vehicle, hf)
+    model.opt.timestep = run.timestep
+    data = mujoco.MjData(model)
+    names = CarModel.of(model)
+
+    if initial_state is None:
+        gap0, warm = ground.rest_gap(
+            vehicle.static_tire_loads(), float(vehicle.tire_stiffness)
+        )
+        set_rest(model, data, names, vehicle, heights[0] + ground.tire.radius - gap0)
+        warm = warm[None]
+    else:
+        place_state(model, data, names, vehicle, initial_state)
+        warm = None
+
+    recorder = Recorder(names, 1, run.n_steps + 1, _ALL_FIELDS)
+    hook = _Hook(CarCoupling(names, vehicle, ground, warm), data, recorder)
+    if run.integrator == "euler":
+        message = _run_euler(model, data, hook, heights, run.n_steps)
+    else:
+        message = _run_rk4(model, data, hook, hf, vehicle, run)
+    if message is None:
+        message = warnings_message(data)
+    time = run.times()
+    result = recorder.car_result(time, run.travel(time), heights)
+    if message is None:
+        return result
+    result = result.truncated(recorder.n_recorded, message)
+    if raise_on_failure:
+        raise SimulationError(message, result)
+    return result
+
+
+class _Hook:
+    """The coupling of one MuJoCo car, as one copy of a batch: (1, ...) views."""
+
+    def __init__(self, coupling: CarCoupling, data: mujoco.MjData, recorder: Recorder):
+        self.coupling, self.recorder = coupling, recorder
+        self.xipos, self.qvel = data.xipos[None], data.qvel[None]
+        self.xfrc, self.qfrc = data.xfrc_applied[None], data.qfrc_applied[None]
+        self.qpos = data.qpos[None]
+
+    def __call__(self, data, h: np.ndarray, record: bool) -> str | None:
+        """Apply the forces for terrain heights h (4,); a message if it fails."""
+        step = self.coupling.step(
+            self.xipos, self.qvel, h[None, :], self.xfrc, self.qfrc
+        )
+        if not step.sound:
+            message = step.message(0, float(data.time))
+            if message is not None:
+                return message
+        if record:
+            self.recorder.add(self.qpos, step)
+        return None
+
+
+def _run_euler(model, data, hook: _Hook, heights: np.ndarray, n_steps: int):
+    """Semi-implicit Euler: the coupling between ``mj_step1`` and ``mj_step2``."""
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    for k in range(n_steps + 1):
+        mujoco.mj_step1(model, data)
+        message = hook(data, heights[k], record=True)
+        if message is not None:
+            return message
+        if k < n_steps:
+            mujoco.mj_step2(model, data)
+    return None
+
+
+def _run_rk4(model, data, hook: _Hook, hf: Heightfield, vehicle: Vehicle, run: Run):
+    """MuJoCo's RK4 with the coupling as its control callback, at every stage.
+
+    Stage j of step k runs at ``t_k + c_j dt`` with ``c = 0, 1/2, 1/2, 1``;
+    the terrain heights are tabulated on the half steps before the run. The
+    first stage of a step sees the step's own state with fresh kinematics:
+    that is where the sample is recorded, and a last ``mj_forward`` records
+    the final one. The callback is MuJoCo's global ``mjcb_control``: it is
+    installed for the run only (the previous one is restored), and no other
+    thread may use MuJoCo callbacks meanwhile.
+    """
+    model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    half = np.arange(2 * run.n_steps + 1) * (0.5 * run.timestep)
+    heights = terrain_at(hf, vehicle, run, half)
+    stage_offset = (0, 1, 1, 2)
+    calls = 0
+    message = None
+
+    def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        nonlocal calls, message
+        k, j = divmod(calls, 4)
+        calls += 1
+        message = hook(d, heights[2 * k + stage_offset[j]], record=j == 0)
+        if message is not None:
+            raise RunStopped
+
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(control)
+    try:
+        for _ in range(run.n_steps):
+            mujoco.mj_step(model, data)
+        mujoco.mj_forward(model, data)  # the last sample
+    except RunStopped:
+        pass
+    finally:
+        mujoco.set_mjcb_control(previous)
+    return message
+
+
+@contextlib.contextmanager
+def coupled_control(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    terrain: Heightfield,
+    *,
+    vehicle: Vehicle | None = None,
+    ground: Ground | None = None,
+    run: Run | None = None,
+) -> Iterator[None]:
+    """Install the coupling as MuJoCo's control callback, for plain ``mj_step``.
+
+    For people driving MuJoCo themselves (a viewer, their own loop): inside
+    the ``with`` block every ``mj_step(model, data)`` (and ``mj_forward``)
+    computes the tire loads and MR forces from the current state at the
+    control stage (:class:`~terramech.vehicle.coupling.CarCoupling`), writes
+    them into ``xfrc_applied`` and ``qfrc_applied``, and moves the carrier
+    to ``x0 + v t``. The data is put at rest on the ground on entry.
+
+    Limits: ``mjcb_control`` is global (one callback for every model and
+    thread in the process), runs Python with the GIL held on every step,
+    ``mujoco.batch.Batch`` refuses it, and compiling any model fails while it
+    is installed. The previous callback is restored on exit. Use
+    :func:`simulate` or :func:`terramech.vehicle.batch.simulate_copies` where
+    you can.
+
+    Args:
+        model: a model from :func:`~terramech.vehicle.model.load_model` for
+            this vehicle.
+        data: its data (modified).
+        terrain: the heightfield the wheels read.
+        vehicle: the vehicle (default :class:`~terramech.vehicle.params.Vehicle`).
+        ground: the ground (default :class:`~terramech.wheel.ground.SoilGround`).
+        run: its speed and start are used (default
+            :class:`~terramech.vehicle.run.Run`).
+
+    Yields:
+        Nothing; step the model inside the block.
+
+    Raises:
+        terramech.vehicle.result.SimulationError: from ``mj_step`` inside the
+            block, when the state turns non-finite or a root find fails (its
+            ``result`` is None: nothing is recorded).
+    """
+    vehicle = Vehicle() if vehicle is None else vehicle
+    ground = SoilGround() if ground is None else ground
+    run = Run() if run is None else run
+    names = CarModel.of(model)
+    xs, ys = vehicle.corner_x(), vehicle.corner_y()
+    h0 = terrain.height(run.start_x + xs, ys)
+    gap0, warm0 = ground.rest_gap(
+        vehicle.static_tire_loads(), float(vehicle.tire_stiffness)
+    )
+    data.time = 0.0
+    set_rest(model, data, names, vehicle, h0 + ground.tire.radius - gap0)
+    coupling = CarCoupling(names, vehicle, ground, warm0[None])
+    views = (data.xipos[None], data.qvel[None])
+    forces = (data.xfrc_applied[None], data.qfrc_applied[None])
+
+    def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        x = run.travel(d.time)
+        d.mocap_pos[names.carrier_mocap, 0] = x
+        h = terrain.height(x + xs, ys)[None, :]
+        step = coupling.step(*views, h, *forces)
+        if not step.sound:
+            message = step.message(0, float(d.time))
+            if message is not None:
+                raise SimulationError(message, None)
+
+    previous = mujoco.get_mjcb_control()
+    mujoco.set_mjcb_control(control)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_control(previous)

@@ -1,0 +1,346 @@
+"""Bekker pressure-sinkage, Janosi-Hanamoto shear and their closed forms.
+
+Each equation is written once here (docs/model.md §3-6):
+
+- eq. 6, the pressure ``p = (kc / b + kphi) z**n``: :func:`bekker_pressure`;
+- eq. 7, the shear ``tau = (c + p tan phi)(1 - exp(-j / K))``:
+  :func:`janosi_shear`;
+- eqs. 16, 17, 22, 25 and 31, the critical pressure, the rigid wheel's
+  closed-form sinkage, its compaction resistance, the flexible sinkage and
+  its resistance: methods of :class:`WheelSoil`, the tire and soil
+  parameters as arrays.
+
+The contact integrals and the solves call these on their flat arrays; the
+public functions below (``pressure``, ``critical_pressure``, ...) call them
+on a :class:`~terramech.wheel.tire.Tire` and a
+:class:`~terramech.wheel.soil.Soil`, whose fields broadcast against each
+other and against the load (loads, tires and soils of any shape).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from terramech.errors import InputError
+from terramech.wheel.soil import Soil
+from terramech.wheel.tire import Tire
+
+__all__ = [
+    "WheelSoil",
+    "bekker_pressure",
+    "broadcast_shape",
+    "compaction_resistance_flexible",
+    "compaction_resistance_rigid",
+    "critical_pressure",
+    "flatten",
+    "flexible_sinkage",
+    "janosi_shear",
+    "pressure",
+    "rigid_sinkage_closed_form",
+    "shear_stress",
+]
+
+
+def bekker_pressure(sinkage, modulus, n):
+    """Eq. 6: ``p = k z**n`` [Pa] with ``k = kc / b + kphi`` [N/m^(n+2)], z >= 0 [m]."""
+    return modulus * sinkage**n
+
+
+def janosi_shear(pressure_, displacement, cohesion, tan_phi, shear_modulus):
+    """Eq. 7: ``tau = (c + p tan phi)(1 - exp(-j / K))`` [Pa].
+
+    Args:
+        pressure_: normal pressure p [Pa].
+        displacement: shear displacement j [m].
+        cohesion: c [Pa].
+        tan_phi: tan of the friction angle [-].
+        shear_modulus: K [m].
+    """
+    return (cohesion + pressure_ * tan_phi) * -np.expm1(-displacement / shear_modulus)
+
+
+class WheelSoil(NamedTuple):
+    """Tire and soil parameters as arrays, and the closed forms on them.
+
+    Built by :meth:`of` (the fields keep the shapes of the tire's and the
+    soil's, broadcasting against each other) or :func:`flatten` (1-D, one
+    entry per wheel: the internal currency of the wheel kernels).
+
+    Attributes:
+        R: radius [m].
+        b: width [m].
+        p_agp: average ground pressure [Pa].
+        slip: slip ratio [-].
+        rebound: rebound ratio [-].
+        k: ``kc / b + kphi`` [N/m^(n+2)].
+        kbk: ``kc + b kphi`` [N/m^(n+1)].
+        n: sinkage exponent [-].
+        c: cohesion [Pa].
+        tan_phi: tan of the friction angle [-].
+        K: shear deformation modulus [m].
+    """
+
+    R: np.ndarray
+    b: np.ndarray
+    p_agp: np.ndarray
+    slip: np.ndarray
+    rebound: np.ndarray
+    k: np.ndarray
+    kbk: np.ndarray
+    n: np.ndarray
+    c: np.ndarray
+    tan_phi: np.ndarray
+    K: np.ndarray
+
+    @classmethod
+    def of(cls, tire: Tire, soil: Soil) -> WheelSoil:
+        """The parameters of a tire on a soil (fields of their own shapes).
+
+        Raises:
+            terramech.errors.InputError: if ``kc / b + kphi`` or
+                ``kc + b kphi`` is not positive (the soil would carry no
+                load).
+        """
+        b = np.asarray(tire.width, dtype=float)
+        kc, kphi = np.asarray(soil.kc, float), np.asarray(soil.kphi, float)
+        k = kc / b + kphi
+        kbk = kc + b * kphi
+        if np.any(k <= 0.0) or np.any(kbk <= 0.0):
+            raise InputError(
+                "soil",
+                "must give kc / b + kphi > 0 and kc + b kphi > 0 for the tire width; "
+                f"got min {float(np.min(k)):.6g} and {float(np.min(kbk)):.6g}. "
+                "Check kc, kphi and the width.",
+            )
+        return cls(
+            R=np.asarray(tire.radius, float),
+            b=b,
+            p_agp=np.asarray(tire.ground_pressure, float),
+            slip=np.asarray(tire.slip, float),
+            rebound=np.asarray(tire.rebound_ratio, float),
+            k=k,
+            kbk=kbk,
+            n=np.asarray(soil.n, float),
+            c=np.asarray(soil.cohesion, float),
+            tan_phi=np.tan(np.asarray(soil.friction_angle, float)),
+            K=np.asarray(soil.shear_modulus, float),
+        )
+
+    def take(self, index: np.ndarray) -> WheelSoil:
+        """The parameters of the wheels ``index`` (flat parameters, integer array)."""
+        return WheelSoil(*(field[index] for field in self))
+
+    def critical_pressure(self, load) -> np.ndarray:
+        """Eq. 16: p_cr [Pa] under a rigid wheel carrying ``load`` [N] (< 0 as 0).
+
+        ``p_cr = (kc/b + kphi)^(1/(2n+1)) (3 W / ((3 - n) b sqrt(2R)))^(2n/(2n+1))``,
+        the Bekker pressure at the closed-form sinkage of eq. 17.
+        """
+        e = 2.0 * self.n + 1.0
+        base = (
+            3.0
+            * np.maximum(load, 0.0)
+            / ((3.0 - self.n) * self.b * np.sqrt(2.0 * self.R))
+        )
+        return self.k ** (1.0 / e) * base ** (2.0 * self.n / e)
+
+    def rigid_sinkage(self, load) -> np.ndarray:
+        """Eq. 17: the rigid wheel's closed-form maximum sinkage z0 [m].
+
+        ``z0 = (3 W / (b (3 - n) (kc/b + kphi) sqrt(2R)))^(2/(2n+1))``.
+        """
+        base = (
+            3.0
+            * np.maximum(load, 0.0)
+            / (self.b * (3.0 - self.n) * self.k * np.sqrt(2.0 * self.R))
+        )
+        return base ** (2.0 / (2.0 * self.n + 1.0))
+
+    def rigid_resistance(self, load) -> np.ndarray:
+        """Eq. 22: the rigid wheel's compaction resistance Rc [N].
+
+        ``Rc = (3W / ((3-n) sqrt(2R)))^((2n+2)/(2n+1)) / ((n+1) (kc + b kphi)^(1/(2n+1)))``.
+        """  # noqa: E501
+        e = 2.0 * self.n + 1.0
+        base = 3.0 * np.maximum(load, 0.0) / ((3.0 - self.n) * np.sqrt(2.0 * self.R))
+        return base ** ((2.0 * self.n + 2.0) / e) / (
+            (self.n + 1.0) * self.kbk ** (1.0 / e)
+        )
+
+    def flexible_sinkage(self) -> np.ndarray:
+        """Eq. 25: the flexible sinkage ``z0 = (p_agp / (kc/b + kphi))^(1/n)`` [m]."""
+        return (self.p_agp / self.k) ** (1.0 / self.n)
+
+    def flexible_resistance(self) -> np.ndarray:
+        """Eq. 31: ``Rc = b / (n + 1) (kc/b + kphi)^(-1/n) p_agp^((n+1)/n)`` [N].
+
+        The work of pressing a strip of width b down to the flexible sinkage.
+        """
+        n = self.n
+        return self.b / (n + 1.0) * self.k ** (-1.0 / n) * self.p_agp ** ((n + 1.0) / n)
+
+
+def _fields(tire: Tire, soil: Soil) -> dict[str, ArrayLike]:
+    return {
+        "R": tire.radius,
+        "b": tire.width,
+        "p_agp": tire.ground_pressure,
+        "slip": tire.slip,
+        "rebound": tire.rebound_ratio,
+        "kc": soil.kc,
+        "kphi": soil.kphi,
+        "n": soil.n,
+        "c": soil.cohesion,
+        "phi": soil.friction_angle,
+        "K": soil.shear_modulus,
+    }
+
+
+def broadcast_shape(x: ArrayLike, tire: Tire, soil: Soil) -> tuple[int, ...]:
+    """The shape of ``x`` broadcast with every tire and soil field.
+
+    Raises:
+        terramech.errors.InputError: if they do not broadcast, naming the
+            shapes.
+    """
+    fields = _fields(tire, soil)
+    try:
+        return np.broadcast_shapes(np.shape(x), *(np.shape(v) for v in fields.values()))
+    except ValueError:
+        shapes = ", ".join(f"{k}{np.shape(v)}" for k, v in fields.items() if np.ndim(v))
+        raise InputError(
+            "tire and soil",
+            f"fields must broadcast against the input shape {np.shape(x)}; got "
+            f"{shapes}. Give arrays of compatible shapes.",
+        ) from None
+
+
+#: Recently flattened parameters, keyed by the identity of the (immutable)
+#: tire and soil: a car stepping thousands of times flattens them once.
+_FLAT_CACHE: dict[tuple, tuple[Tire, Soil, WheelSoil]] = {}
+_FLAT_CACHE_SIZE = 32
+
+
+def flatten(shape: tuple[int, ...], tire: Tire, soil: Soil) -> WheelSoil:
+    """The parameters broadcast to ``shape`` and flattened, one entry per wheel.
+
+    ``shape`` must be the full broadcast shape (:func:`broadcast_shape`).
+    Tires and soils are frozen and their arrays read-only, so the result is
+    cached by their identity (the cache holds them, so an id is never reused
+    while cached). The arrays are read-only.
+
+    Raises:
+        terramech.errors.InputError: as :meth:`WheelSoil.of`.
+    """
+    key = (tuple(shape), id(tire), id(soil))
+    hit = _FLAT_CACHE.get(key)
+    if hit is not None and hit[0] is tire and hit[1] is soil:
+        return hit[2]
+    flat = []
+    for value in WheelSoil.of(tire, soil):
+        array = np.broadcast_to(value, shape).ravel()
+        array.setflags(write=False)
+        flat.append(array)
+    ws = WheelSoil(*flat)
+    if len(_FLAT_CACHE) >= _FLAT_CACHE_SIZE:
+        _FLAT_CACHE.pop(next(iter(_FLAT_CACHE)))
+    _FLAT_CACHE[key] = (tire, soil, ws)
+    return ws
+
+
+# --------------------------------------------------------------------------
+# The equations on a tire and a soil.
+
+
+def pressure(sinkage: ArrayLike, width: ArrayLike, soil: Soil) -> np.ndarray:
+    """Bekker's pressure ``p = (kc / b + kphi) z**n`` [Pa] (eq. 6).
+
+    Args:
+        sinkage: sinkage z [m], >= 0 (negative values give 0).
+        width: plate (tire) width b [m].
+        soil: the soil.
+
+    Returns:
+        The pressure [Pa], broadcast shape.
+
+    >>> soil = Soil.michigan_sandy_loam(15.0)
+    >>> float(pressure(0.0, 0.15, soil))
+    0.0
+    """
+    z = np.maximum(np.asarray(sinkage, dtype=float), 0.0)
+    return bekker_pressure(z, soil.pressure_modulus(width), soil.n)
+
+
+def shear_stress(
+    normal_pressure: ArrayLike, shear_displacement: ArrayLike, soil: Soil
+) -> np.ndarray:
+    """Janosi-Hanamoto shear ``tau = (c + p tan phi)(1 - exp(-j / K))`` [Pa] (eq. 7).
+
+    Args:
+        normal_pressure: normal pressure p [Pa].
+        shear_displacement: shear displacement j [m].
+        soil: the soil.
+
+    Returns:
+        The shear stress [Pa], broadcast shape.
+    """
+    p = np.asarray(normal_pressure, dtype=float)
+    j = np.asarray(shear_displacement, dtype=float)
+    return janosi_shear(
+        p, j, soil.cohesion, np.tan(soil.friction_angle), soil.shear_modulus
+    )
+
+
+def critical_pressure(load: ArrayLike, tire: Tire, soil: Soil) -> np.ndarray:
+    """Critical pressure p_cr [Pa] under a rigid wheel carrying ``load`` (eq. 16).
+
+    The wheel is rigid where ``p_cr < p_agp`` (:meth:`WheelSoil.critical_pressure`).
+
+    Args:
+        load: wheel load W [N], >= 0.
+        tire: the tire (R, b).
+        soil: the soil.
+
+    Returns:
+        p_cr [Pa], broadcast shape.
+    """
+    return WheelSoil.of(tire, soil).critical_pressure(np.asarray(load, dtype=float))
+
+
+def rigid_sinkage_closed_form(load: ArrayLike, tire: Tire, soil: Soil) -> np.ndarray:
+    """Closed-form maximum sinkage z0 [m] of a rigid wheel (eq. 17).
+
+    The first guess of the iterated rigid-wheel sinkage
+    (:meth:`WheelSoil.rigid_sinkage`).
+
+    Args:
+        load: wheel load W [N], >= 0.
+        tire: the tire (R, b).
+        soil: the soil.
+
+    Returns:
+        z0 [m], broadcast shape.
+    """
+    return WheelSoil.of(tire, soil).rigid_sinkage(np.asarray(load, dtype=float))
+
+
+def flexible_sinkage(tire: Tire, soil: Soil) -> np.ndarray:
+    """Sinkage z0 [m] of a flexible tire, fixed by p_agp (eq. 25).
+
+    >>> round(float(flexible_sinkage(Tire(), Soil.michigan_sandy_loam(15.0))), 5)
+    0.07931
+    """
+    return np.asarray(WheelSoil.of(tire, soil).flexible_sinkage(), dtype=float)
+
+
+def compaction_resistance_rigid(load: ArrayLike, tire: Tire, soil: Soil) -> np.ndarray:
+    """Compaction resistance Rc [N] of a rigid wheel (eq. 22)."""
+    return WheelSoil.of(tire, soil).rigid_resistance(np.asarray(load, dtype=float))
+
+
+def compaction_resistance_flexible(tire: Tire, soil: Soil) -> np.ndarray:
+    """Compaction resistance Rc [N] of a flexible tire (eq. 31)."""
+    return np.asarray(WheelSoil.of(tire, soil).flexible_resistance(), dtype=float)

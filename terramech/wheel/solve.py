@@ -1,0 +1,506 @@
+"""One wheel on deformable soil: the rigid/flexible choice and the load solves.
+
+Two entry points, both pure and vectorised over arrays of any shape:
+
+- :func:`solve_load`: the paper's single-wheel calculation. Given the wheel
+  load W, choose the model by the critical pressure (eq. 16), iterate the
+  sinkage (rigid) or the deflection (flexible) until the normal load N of
+  eq. 20 matches W (the paper's wheel load check), and return every force.
+- :func:`solve_gap`: docs/model.md §4b, what a car calls every step. Given
+  the overlap :func:`gap` ``h - (Z - R)`` of the undeformed tire with the
+  undisturbed ground, solve the tire spring ``W = k1 (gap - z)`` and the soil
+  together.
+
+Both return a :class:`~terramech.wheel.state.WheelState`. Pass the previous
+step's state as ``warm_start`` to start the root finds where they ended.
+
+Edge cases (docs/model.md §6): a non-positive gap or a zero load is airborne
+(every force zero); just past the switch, where even a vanishing deflection
+carries more than W, the tire does not deform and the rigid result is kept
+(mode rigid); a tire that no deflection below R - z0 can make carry W is
+``Status.BOTTOMED_OUT``; a rigid wheel that would sink past its radius (or,
+given a gap, past it) is ``Status.SUNK``. Neither is silent: ``converged`` is
+False there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from terramech.errors import InputError, check_range
+from terramech.wheel._quadrature import QUADRATURE_POINTS
+from terramech.wheel._roots import solve_increasing
+from terramech.wheel.bekker import WheelSoil, broadcast_shape, flatten
+from terramech.wheel.flexible import FlexibleTire, flexible_forces
+from terramech.wheel.rigid import RigidWheel, rigid_forces
+from terramech.wheel.soil import Soil
+from terramech.wheel.state import (
+    VALUE_FIELDS,
+    Mode,
+    Status,
+    WheelState,
+    empty_state,
+    unpack_state,
+)
+from terramech.wheel.tire import Tire
+
+__all__ = [
+    "DEFAULT_RTOL",
+    "WHEEL_MODELS",
+    "gap",
+    "solve_gap",
+    "solve_load",
+]
+
+#: Default relative tolerance of the load balance |N - W| <= rtol W. The
+#: paper's wheel load check is 1e-3; the default is tighter so that the force
+#: a car feels is smooth in its state.
+DEFAULT_RTOL = 1e-6
+
+#: The wheel models by name; both have ``forces(x, tire, soil)``.
+WHEEL_MODELS = {"rigid": RigidWheel, "flexible": FlexibleTire}
+
+
+def gap(terrain_height: ArrayLike, wheel_height: ArrayLike, radius: ArrayLike):
+    """The overlap ``h - (Z - R)`` [m] of the undeformed tire with the ground.
+
+    Args:
+        terrain_height: h, the undisturbed ground under the wheel [m].
+        wheel_height: Z, the height of the wheel centre [m].
+        radius: R, the undeformed tire radius [m].
+
+    Returns:
+        The gap [m], broadcast shape: > 0 in contact, <= 0 airborne
+        (docs/model.md §4b).
+
+    >>> float(gap(0.0, 0.375, 0.5))
+    0.125
+    """
+    return terrain_height - (wheel_height - radius)
+
+
+# --------------------------------------------------------------------------
+# The two solves on flat arrays.
+
+_ROW = {name: i for i, name in enumerate(VALUE_FIELDS)}
+#: The rows of N, F, Fd and T (what the contact integrals return) in a
+#: packed state.
+_FORCES = np.array(
+    [_ROW[n] for n in ("normal_load", "tractive_force", "drawbar_pull", "torque")]
+)
+
+
+class _Out:
+    """Flat packed output arrays (see :func:`~terramech.wheel.state.pack_state`)."""
+
+    def __init__(self, m: int):
+        self.values, self.codes, self.converged = empty_state((m,))
+
+    def set(self, name: str, idx, value) -> None:
+        self.values[_ROW[name], idx] = value
+
+    def get(self, name: str) -> np.ndarray:
+        return self.values[_ROW[name]]
+
+    def forces(self, idx, forces) -> None:
+        self.values[np.ix_(_FORCES, idx)] = forces
+
+    def result(self, idx, mode, converged, status) -> None:
+        self.codes[0, idx] = mode
+        self.converged[idx] = converged
+        self.codes[1, idx] = status
+
+    def state(self, shape) -> WheelState:
+        F = self.values.shape[0]
+        return unpack_state(
+            self.values.reshape(F, *shape),
+            self.codes.reshape(2, *shape),
+            self.converged.reshape(shape),
+        )
+
+
+def _warm(warm_start: WheelState | None, name: str, shape) -> np.ndarray | None:
+    if warm_start is None:
+        return None
+    value = np.asarray(getattr(warm_start, name), dtype=float)
+    try:
+        return np.broadcast_to(value, shape).ravel()
+    except ValueError:
+        raise InputError(
+            "warm_start",
+            f"has shape {value.shape}, which does not broadcast to the input shape "
+            f"{tuple(shape)}. Pass the state of the previous call.",
+        ) from None
+
+
+def _solve_rigid_load(out, idx, W, ws, x0, rtol, points):
+    """Rigid wheel given the load: N(z) = W on 0 < z <= R."""
+    sub = ws.take(idx)
+    Wi = W[idx]
+
+    def evaluate(z, a):
+        return rigid_forces(z, sub.take(a), points)
+
+    def residual(z, v, a):
+        return v[0] - Wi[a], Wi[a]
+
+    def slope(z, v, a):
+        # N grows like z^((2n + 1) / 2) (eq. 17 inverted).
+        return (
+            (2.0 * sub.n[a] + 1.0)
+            / (2.0 * np.maximum(z, 1e-15))
+            * np.maximum(v[0], 1e-12 * Wi[a])
+        )
+
+    root = solve_increasing(
+        evaluate,
+        residual,
+        slope,
+        lo=np.zeros(idx.size),
+        hi=sub.R.copy(),
+        x0=x0,
+        rtol=rtol,
+        hi_known=np.zeros(idx.size, dtype=bool),
+        n_values=4,
+    )
+    out.set("load", idx, Wi)
+    out.set("sinkage", idx, root.x)
+    out.set("rigid_sinkage", idx, root.x)
+    out.forces(idx, root.values)
+    out.result(idx, Mode.RIGID, root.converged, _status(root, Status.SUNK))
+    out.set("resistance", idx, sub.rigid_resistance(Wi))
+    out.set("deflection", idx, 0.0)
+
+
+def _solve_flexible(out, idx, W, N0, z0, ws, x0, rtol, points):
+    """Flexible tire given its load W > N0 = N_flex(0): N_flex(delta) = W.
+
+    The root is found in ``s = sqrt(delta)``: the flat grows like
+    ``sqrt(delta)``, so ``N - N0`` is nearly linear in s and the secant steps
+    converge quickly even just past the onset, where in delta they crawl.
+    """
+    sub = ws.take(idx)
+    Wi, N0i, z0i = W[idx], N0[idx], z0[idx]
+
+    def evaluate(s, a):
+        return flexible_forces(s * s, z0i[a], sub.take(a), points)
+
+    def residual(s, v, a):
+        return v[0] - Wi[a], Wi[a]
+
+    def slope(s, v, a):
+        return np.maximum(v[0] - N0i[a], 1e-9 * Wi[a]) / np.maximum(s, 1e-12)
+
+    # Each wheel starts from its own warm deflection where it has one (> 0),
+    # else from the flat patch that would carry W - N0 at p_agp.
+    half_flat = (Wi - N0i) / (2.0 * sub.p_agp * sub.b)
+    guess = half_flat**2 / (2.0 * sub.R)
+    x0 = guess if x0 is None else np.where(x0 > 0.0, x0, guess)
+    root = solve_increasing(
+        evaluate,
+        residual,
+        slope,
+        lo=np.zeros(idx.size),
+        hi=np.sqrt(sub.R - z0i),
+        x0=np.sqrt(x0),
+        rtol=rtol,
+        hi_known=np.zeros(idx.size, dtype=bool),
+        n_values=4,
+    )
+    root = root._replace(x=root.x * root.x)
+    out.set("load", idx, Wi)
+    out.set("sinkage", idx, z0i)
+    out.set("deflection", idx, root.x)
+    out.forces(idx, root.values)
+    out.result(idx, Mode.FLEXIBLE, root.converged, _status(root, Status.BOTTOMED_OUT))
+    out.set("resistance", idx, sub.flexible_resistance())
+
+
+def _status(root, beyond: Status) -> np.ndarray:
+    """A root find's status: ``beyond`` past the bracket, else OK or not converged."""
+    return np.where(
+        root.beyond,
+        beyond,
+        np.where(root.converged, Status.OK, Status.NOT_CONVERGED),
+    )
+
+
+def _check_rtol(rtol: float) -> float:
+    check_range(
+        "rtol",
+        rtol,
+        0.0,
+        0.1,
+        low_open=True,
+        fix="The paper's wheel load check is 1e-3.",
+    )
+    return float(rtol)
+
+
+def solve_load(
+    load: ArrayLike,
+    tire: Tire,
+    soil: Soil,
+    *,
+    warm_start: WheelState | None = None,
+    rtol: float = DEFAULT_RTOL,
+    quadrature_points: int = QUADRATURE_POINTS,
+) -> WheelState:
+    """The single-wheel calculation for a given load (docs/model.md §4-6).
+
+    Per wheel: airborne if W = 0; else rigid if p_cr(W) < p_agp (eq. 16), with
+    the sinkage iterated from eq. 17 until |N - W| <= rtol W; else flexible,
+    with the sinkage of eq. 25 and the deflection iterated until
+    |N - W| <= rtol W. A flexible tire whose undeflected shape already
+    carries more than W does not deform: it is solved as rigid.
+
+    Args:
+        load: wheel load W [N], >= 0, any shape.
+        tire: the tire; fields broadcast against ``load``.
+        soil: the soil; fields broadcast against ``load``.
+        warm_start: a previous state of the same shape whose sinkage and
+            deflection start the root finds.
+        rtol: relative load tolerance (default 1e-6; the paper uses 1e-3).
+        quadrature_points: Gauss-Legendre points per contact section.
+
+    Returns:
+        The wheel state, fields of the broadcast shape.
+
+    Raises:
+        terramech.errors.InputError: for a negative or non-finite load, or
+            shapes that do not broadcast.
+
+    >>> s = solve_load(8000.0, Tire(), Soil.michigan_sandy_loam(15.0))
+    >>> Mode(int(s.mode)).name, bool(abs(s.normal_load - 8000.0) <= 8.0)
+    ('FLEXIBLE', True)
+    """
+    W = check_range(
+        "load", load, 0.0, unit="N", fix="Give the wheel load in newtons (>= 0)."
+    )
+    rtol = _check_rtol(rtol)
+    shape = broadcast_shape(W, tire, soil)
+    ws = flatten(shape, tire, soil)
+    W = np.broadcast_to(W, shape).ravel()
+    m = W.size
+    out = _Out(m)
+    on = W > 0.0
+    out.set(
+        "critical_pressure", slice(None), np.where(on, ws.critical_pressure(W), 0.0)
+    )
+    wants_flex = on & (out.get("critical_pressure") >= ws.p_agp)
+
+    z0f = np.where(wants_flex, ws.flexible_sinkage(), 0.0)
+    flex = np.flatnonzero(wants_flex & (z0f < ws.R))
+    N0 = np.zeros(m)
+    if flex.size:
+        N0[flex] = rigid_forces(z0f[flex], ws.take(flex), quadrature_points)[0]
+    deforms = np.zeros(m, dtype=bool)
+    deforms[flex] = N0[flex] < W[flex]
+
+    rigid = np.flatnonzero(on & ~deforms)
+    if rigid.size:
+        guess = ws.take(rigid).rigid_sinkage(W[rigid])
+        warm = _warm(warm_start, "rigid_sinkage", shape)
+        if warm is not None:
+            guess = np.where(warm[rigid] > 0.0, warm[rigid], guess)
+        _solve_rigid_load(out, rigid, W, ws, guess, rtol, quadrature_points)
+    flex = np.flatnonzero(deforms)
+    if flex.size:
+        warm = _warm(warm_start, "deflection", shape)
+        x0 = None if warm is None else warm[flex]
+        _solve_flexible(out, flex, W, N0, z0f, ws, x0, rtol, quadrature_points)
+    return out.state(shape)
+
+
+def solve_gap(
+    gap: ArrayLike,
+    tire: Tire,
+    soil: Soil,
+    tire_stiffness: ArrayLike,
+    *,
+    warm_start: WheelState | None = None,
+    rtol: float = DEFAULT_RTOL,
+    quadrature_points: int = QUADRATURE_POINTS,
+) -> WheelState:
+    """One wheel, one step: the tire spring and the soil solved together.
+
+    1. ``gap <= 0``: airborne, everything zero.
+    2. Rigid: the sinkage z with ``N_rigid(z) = k1 (gap - z)``, 0 < z < gap.
+    3. If ``p_cr(k1 (gap - z)) < p_agp``: rigid, done.
+    4. Else flexible: sinkage z0 from eq. 25, ``W = k1 (gap - z0)``, and the
+       deflection from ``N_flex(delta) = W``; if even delta -> 0 carries more
+       than W the rigid result of step 2 is kept (mode rigid).
+
+    Args:
+        gap: overlap ``h - (Z - R)`` [m] of the undeformed tire with the
+            undisturbed ground, any shape.
+        tire: the tire; fields broadcast against ``gap``.
+        soil: the soil; fields broadcast against ``gap``.
+        tire_stiffness: radial tire stiffness k1 [N/m], > 0; broadcasts.
+        warm_start: the previous step's state (same shape).
+        rtol: relative load tolerance (default 1e-6; the paper uses 1e-3).
+        quadrature_points: Gauss-Legendre points per contact section.
+
+    Returns:
+        The wheel state; ``load`` is the tire force k1 (gap - sinkage) [N].
+
+    >>> soil, tire = Soil.michigan_sandy_loam(15.0), Tire()
+    >>> s = solve_gap([-0.01, 0.05], tire, soil, 250e3)
+    >>> [Mode(int(m)).name for m in s.mode]
+    ['AIRBORNE', 'RIGID']
+    >>> bool(abs(s.load[1] - 250e3 * (0.05 - s.sinkage[1])) < 1e-9)
+    True
+    """
+    g = np.asarray(gap, dtype=float)
+    if np.any(~np.isfinite(g)):
+        raise InputError(
+            "gap",
+            f"must be finite; got {float(g[~np.isfinite(g)].flat[0])}. "
+            "Check the wheel-centre and terrain heights.",
+        )
+    k1 = check_range(
+        "tire_stiffness",
+        tire_stiffness,
+        0.0,
+        low_open=True,
+        unit="N/m",
+        fix="Give the radial tire stiffness k1 in N/m.",
+    )
+    rtol = _check_rtol(rtol)
+    shape = np.broadcast_shapes(broadcast_shape(g, tire, soil), k1.shape)
+    ws = flatten(shape, tire, soil)
+    g = np.broadcast_to(g, shape).ravel()
+    k1 = np.broadcast_to(k1, shape).ravel()
+    m = g.size
+    out = _Out(m)
+    on = np.flatnonzero(g > 0.0)
+    if on.size == 0:
+        return out.state(shape)
+
+    # Step 2: the rigid wheel and the tire spring in series.
+    sub, gi, ki = ws.take(on), g[on], k1[on]
+    warm = _warm(warm_start, "rigid_sinkage", shape)
+    root = rigid_series_root(
+        gi, ki, sub, None if warm is None else warm[on], rtol, quadrature_points
+    )
+    z_r = root.x
+    W_r = ki * (gi - z_r)
+    out.set("load", on, W_r)
+    out.set("sinkage", on, z_r)
+    out.set("rigid_sinkage", on, z_r)
+    out.forces(on, root.values)
+    out.result(on, Mode.RIGID, root.converged, _status(root, Status.SUNK))
+    out.set("critical_pressure", on, sub.critical_pressure(W_r))
+    out.set("resistance", on, sub.rigid_resistance(W_r))
+
+    # Step 3-4: the flexible tire where the soil is harder than the tire.
+    candidates = out.get("critical_pressure")[on] >= sub.p_agp
+    if not np.any(candidates):
+        return out.state(shape)
+    z0f = sub.flexible_sinkage()
+    W_f = ki * (gi - z0f)
+    cand = np.flatnonzero(candidates & (z0f < z_r) & (W_f > 0.0))
+    if cand.size == 0:
+        return out.state(shape)
+    N0 = rigid_forces(z0f[cand], sub.take(cand), quadrature_points)[0]
+    deforms = N0 < W_f[cand]
+    flex_local = cand[deforms]
+    if flex_local.size == 0:
+        return out.state(shape)
+    idx = on[flex_local]
+    W_full = np.zeros(m)
+    N0_full = np.zeros(m)
+    z0_full = np.zeros(m)
+    W_full[idx] = W_f[flex_local]
+    N0_full[idx] = N0[deforms]
+    z0_full[idx] = z0f[flex_local]
+    warm_d = _warm(warm_start, "deflection", shape)
+    x0 = None if warm_d is None else warm_d[idx]
+    _solve_flexible(out, idx, W_full, N0_full, z0_full, ws, x0, rtol, quadrature_points)
+    out.set("critical_pressure", idx, ws.take(idx).critical_pressure(W_full[idx]))
+    return out.state(shape)
+
+
+def rigid_series_root(
+    gap: np.ndarray,
+    tire_stiffness: np.ndarray,
+    ws: WheelSoil,
+    warm: np.ndarray | None,
+    rtol: float,
+    quadrature_points: int,
+    forces=rigid_forces,
+):
+    """Step 2 of :func:`solve_gap`: the rigid wheel in series with the spring.
+
+    The sinkage z in (0, min(gap, R)) with ``N_rigid(z) = k1 (gap - z)``
+    (docs/model.md §4b), for M wheels that touch (gap > 0).
+
+    Args:
+        gap: (M,) gaps [m], all > 0.
+        tire_stiffness: (M,) k1 [N/m].
+        ws: the M wheels' tires and soils.
+        warm: (M,) sinkages [m] to start from (those outside the bracket
+            start cold), or None for the series guess.
+        rtol: relative tolerance on |N - W| / W.
+        quadrature_points: Gauss points per contact section.
+        forces: ``forces(z, ws) -> (4, K)`` rigid N, F, Fd, T
+            (:func:`~terramech.wheel.rigid.rigid_forces`; a benchmark
+            passes a counting wrapper).
+
+    Returns:
+        The :class:`~terramech.wheel._roots.Root`: ``x`` the sinkage (M,) [m]
+        and ``values`` the forces (4, M) there.
+    """
+    gi, ki, sub = gap, tire_stiffness, ws
+    hi = np.minimum(gi, sub.R)
+    if warm is None:
+        x0 = _series_guess(gi, ki, sub)
+    else:
+        x0 = warm.copy()
+        cold = ~((x0 > 0.0) & (x0 < hi))
+        if np.any(cold):
+            x0[cold] = _series_guess(gi[cold], ki[cold], sub.take(np.flatnonzero(cold)))
+
+    def evaluate(z, a):
+        return forces(z, sub.take(a), quadrature_points)
+
+    def residual(z, v, a):
+        W = ki[a] * (gi[a] - z)
+        return v[0] - W, W
+
+    def slope(z, v, a):
+        return (2.0 * sub.n[a] + 1.0) / (2.0 * np.maximum(z, 1e-15)) * np.maximum(
+            v[0], 0.0
+        ) + ki[a]
+
+    return solve_increasing(
+        evaluate,
+        residual,
+        slope,
+        lo=np.zeros(gi.size),
+        hi=hi,
+        x0=x0,
+        rtol=rtol,
+        hi_known=gi <= sub.R,
+        n_values=4,
+    )
+
+
+def _series_guess(gap: np.ndarray, k1: np.ndarray, ws: WheelSoil) -> np.ndarray:
+    """First guess of the rigid sinkage under a tire spring, from eq. 17.
+
+    Solves ``C z^a = k1 (gap - z)`` (the closed-form load-sinkage law,
+    ``a = (2n + 1) / 2``) by a few safeguarded Newton steps: no integrals.
+    """
+    a = (2.0 * ws.n + 1.0) / 2.0
+    C = ws.b * (3.0 - ws.n) * ws.k * np.sqrt(2.0 * ws.R) / 3.0
+    z = np.minimum(ws.rigid_sinkage(k1 * gap), gap)
+    lo, hi = np.zeros_like(z), gap.copy()
+    for _ in range(8):
+        h = C * z**a - k1 * (gap - z)
+        lo = np.where(h < 0.0, z, lo)
+        hi = np.where(h > 0.0, z, hi)
+        z_new = z - h / (a * C * z ** (a - 1.0) + k1)
+        z = np.where((z_new > lo) & (z_new < hi), z_new, 0.5 * (lo + hi))
+    return z

@@ -1,0 +1,594 @@
+"""The section 4b wheel response tabulated against the gap.
+
+Within one run of one model copy the soil, the tire and the tire stiffness do
+not change, so the whole state of a wheel (mode, load, sinkage, deflection,
+forces, torque) is a function of one number: the gap ``h - (Z - R)``
+(docs/model.md §10). :class:`WheelTable` solves
+:func:`terramech.wheel.solve.solve_gap` once on a grid of gaps, then answers each
+step by 4-point Lagrange interpolation in ``log(gap)``: a few array
+operations for all the wheels of all the copies, instead of iterated
+quadratures.
+
+Where the table cannot be trusted the direct solve answers instead, so the
+result never depends on the table's reach: gaps below the grid or beyond it,
+and cells whose stencil straddles a change of mode (rigid to flexible) or a
+point where the root find did not converge (a bottomed-out tire, a wheel sunk
+to its axle). The interpolation error is about 1e-7 of the load on the
+default grid (tested against the direct solve, which stays the reference).
+
+The per-step lookup lives in :mod:`terramech.wheel.lookup`: numpy, or a
+compiled loop when the optional numba extra is installed (the same
+arithmetic per wheel, a few times faster on the few wheels of a step).
+:meth:`WheelTable.kernel` hands its arrays to the step loops' compiled
+coupling.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from terramech.errors import InputError, check_range
+from terramech.fields import outputs, params
+from terramech.wheel import lookup as _lookup
+from terramech.wheel.lookup import Cells, in_cells
+from terramech.wheel.soil import Soil
+from terramech.wheel.solve import DEFAULT_RTOL, solve_gap
+from terramech.wheel.state import (
+    VALUE_FIELDS,
+    Status,
+    WheelState,
+    pack_state,
+    unpack_state,
+)
+from terramech.wheel.tire import Tire
+
+__all__ = ["CELL_RTOL", "TABLE_POINTS", "LookupArrays", "WheelTable"]
+
+#: Default number of grid points in log(gap): 1e-6 m to R/2 in steps of
+#: about 1 % (the README's Performance section says how it was chosen).
+TABLE_POINTS = 1200
+
+#: Smallest tabulated gap [m]; below it the direct solve answers.
+MIN_GAP = 1e-6
+
+# The fields interpolated, in the order of the table's last axis.
+_FIELDS = VALUE_FIELDS
+
+
+#: Largest interpolation error accepted at a cell's midpoint: this share of
+#: the load (forces), the load times R (torque), 10 R (lengths: 5 um for the
+#: default tire) or 10 p_agp (the critical pressure: 2 Pa). The table is
+#: built with root finds 1000 times tighter, so that their own error does not
+#: count against the cells.
+CELL_RTOL = 1e-6
+_BUILD_RTOL = 1e-9
+
+
+class LookupArrays(NamedTuple):
+    """What a lookup needs besides the gaps (see :func:`terramech.wheel.lookup.lookup`).
+
+    Attributes:
+        base: (m,) each gap's first flat cell, ``set (K - 1)``.
+        log_gap0: log of the first grid gap.
+        step: the grid step in log(gap).
+        columns: (F, P K) the tabulated fields.
+        cells: the table's :class:`~terramech.wheel.lookup.Cells`.
+    """
+
+    base: np.ndarray
+    log_gap0: float
+    step: float
+    columns: np.ndarray
+    cells: Cells
+
+
+#: Tables built by :meth:`WheelTable.cached`, by parameter values.
+_CACHE: dict[tuple, WheelTable] = {}
+_CACHE_SIZE = 8
+
+_TIRE = tuple(params(Tire))
+_SOIL = tuple(params(Soil))
+
+#: Each tabulated field's error budget, as its output declares it
+#: (:class:`terramech.fields.Output`).
+_TOLERANCES = tuple(o.tolerance for o in outputs(WheelState))
+
+
+def _scales(values: np.ndarray, tire: Tire) -> np.ndarray:
+    """Per field, the magnitude that :data:`CELL_RTOL` is relative to."""
+    load = np.maximum(values[..., 0], 1.0)
+    R = np.broadcast_to(np.asarray(tire.radius, float), load.shape)
+    p = np.broadcast_to(np.asarray(tire.ground_pressure, float), load.shape)
+    by_kind = {"force": load, "torque": load * R, "length": 10 * R, "pressure": 10 * p}
+    return np.stack([by_kind[kind] for kind in _TOLERANCES], axis=-1)
+
+
+def _stencils(mode: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per cell, a 4-point stencil of one mode and sound points, if any.
+
+    Returns:
+        offset (P, K - 1), the first point relative to the cell (-1 centred,
+        else 0 or -2), and good (P, K - 1), whether such a stencil exists.
+    """
+    P, K = mode.shape
+    offset = np.full((P, K - 1), -1, dtype=np.int8)
+    good = np.zeros((P, K - 1), dtype=bool)
+    same = (mode[:, :-1] == mode[:, 1:]) & ok[:, :-1] & ok[:, 1:]  # (P, K - 1)
+    for first in (-1, 0, -2):  # preference order: centred first
+        start = np.arange(K - 1) + first
+        valid = (start >= 0) & (start + 3 <= K - 1)
+        s0 = np.clip(start, 0, K - 4)
+        fits = valid[None, :] & same[:, s0] & same[:, s0 + 1] & same[:, s0 + 2]
+        new = fits & ~good
+        offset[new] = first
+        good |= fits
+    return offset, good
+
+
+def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple[np.ndarray, np.ndarray]:
+    """Locate the gap of each change of mode inside a cell, by bisection.
+
+    Returns:
+        switch (P, K - 1): the gap [m] of the change (NaN where none), and
+        whether each switch cell has four sound points of its own mode on
+        either side to extrapolate from.
+    """
+    P, K = mode.shape
+    switch = np.full((P, K - 1), np.nan)
+    fits = np.zeros((P, K - 1), dtype=bool)
+    sound = ok[:, :-1] & ok[:, 1:]
+    p, c = np.nonzero(sound & (mode[:, :-1] != mode[:, 1:]))
+    if p.size == 0:
+        return switch, fits
+    same = (mode[:, :-1] == mode[:, 1:]) & sound
+    below = (
+        (c >= 3) & same[p, np.clip(c - 3, 0, K - 2)] & same[p, np.clip(c - 2, 0, K - 2)]
+    )
+    below &= same[p, np.clip(c - 1, 0, K - 2)]
+    above = (c + 4 <= K - 1) & same[p, np.clip(c + 1, 0, K - 2)]
+    above &= same[p, np.clip(c + 2, 0, K - 2)] & same[p, np.clip(c + 3, 0, K - 2)]
+    lo, hi = np.log(grid[c]), np.log(grid[c + 1])
+    sub_tire = Tire(**{n: np.asarray(getattr(tire, n))[p, 0] for n in _TIRE})
+    sub_soil = Soil(
+        name=soil.name, **{n: np.asarray(getattr(soil, n))[p, 0] for n in _SOIL}
+    )
+    low_mode = mode[p, c]
+    for _ in range(30):  # 2^-30 of a 2 % cell: the switch to 2e-11 of the gap
+        mid = 0.5 * (lo + hi)
+        state = solve_gap(np.exp(mid), sub_tire, sub_soil, k1[p, 0], rtol=rtol)
+        stays = state.mode == low_mode
+        lo, hi = np.where(stays, mid, lo), np.where(stays, hi, mid)
+    switch[p, c] = np.exp(hi)
+    fits[p, c] = below & above
+    return switch, fits
+
+
+@dataclass(frozen=True)
+class _Start:
+    """The two fields of a state that start the root finds (a warm start)."""
+
+    rigid_sinkage: np.ndarray
+    deflection: np.ndarray
+
+
+def _columns(obj, names: tuple[str, ...], shape: tuple[int, ...]) -> dict:
+    """The named fields broadcast to ``shape`` and laid out as (P, 1) columns."""
+    size = int(np.prod(shape, dtype=int))
+    return {
+        n: np.broadcast_to(np.asarray(getattr(obj, n), float), shape).reshape(size, 1)
+        for n in names
+    }
+
+
+@dataclass(frozen=True, eq=False)
+class WheelTable:
+    """Wheel states against the gap for P parameter sets.
+
+    Build it with :meth:`build`; call :meth:`solve` like
+    :func:`~terramech.wheel.solve.solve_gap`.
+
+    Attributes:
+        tire: the tires, fields of the set shape.
+        soil: the soils, fields of the set shape.
+        tire_stiffness: k1 [N/m], of the set shape.
+        set_shape: the broadcast shape S of the parameters.
+        set_index: (S) which of the P distinct parameter sets each is.
+        log_gap0: log of the first grid gap [log m].
+        step: grid spacing in log(gap).
+        values: (P, K, 10) the interpolated fields at the grid points (a
+            view of field-major storage).
+        mode: (P, K) the mode at the grid points.
+        good: (P, K - 1) whether cell k (between points k and k + 1) may be
+            interpolated (certified at its midpoint).
+        offset: (P, K - 1) first stencil point of cell k relative to k: -1
+            (centred), or 0 or -2 next to a change of mode.
+        switch: (P, K - 1) the gap [m] where the mode changes inside cell k
+            (NaN where it does not); such a cell extrapolates each side's
+            branch from its own four points.
+        sound: (P, K - 1) whether both ends of cell k converged with status
+            OK (only those cells start the direct solves).
+        rtol: the load tolerance of the solves.
+        cells: the per-cell lookup arrays (:class:`~terramech.wheel.lookup.Cells`).
+        columns: (F, P K) the fields at every grid point, row-flat (a view
+            of ``values``): what the lookups interpolate.
+    """
+
+    tire: Tire
+    soil: Soil
+    tire_stiffness: np.ndarray
+    set_shape: tuple[int, ...]
+    set_index: np.ndarray
+    log_gap0: float
+    step: float
+    values: np.ndarray
+    mode: np.ndarray
+    good: np.ndarray
+    offset: np.ndarray
+    switch: np.ndarray
+    sound: np.ndarray
+    rtol: float
+    cells: Cells = field(init=False, repr=False)
+    columns: np.ndarray = field(init=False, repr=False)
+    _bases: dict = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        cells = Cells.of(self.mode, self.offset, self.switch, self.good)
+        object.__setattr__(self, "cells", cells)
+        F = self.values.shape[-1]
+        columns = np.moveaxis(self.values, -1, 0).reshape(F, -1)  # a view if built
+        object.__setattr__(self, "columns", columns)
+
+    @classmethod
+    def build(
+        cls,
+        tire: Tire,
+        soil: Soil,
+        tire_stiffness: ArrayLike,
+        *,
+        max_gap: float | None = None,
+        points: int = TABLE_POINTS,
+        rtol: float = DEFAULT_RTOL,
+    ) -> WheelTable:
+        """Tabulate the wheel response for every parameter set.
+
+        Args:
+            tire: the tire; fields of any shape (the parameter sets).
+            soil: the soil; fields broadcast with the tire's.
+            tire_stiffness: k1 [N/m], broadcasts likewise.
+            max_gap: largest tabulated gap [m]; default half the largest
+                tire radius. Larger gaps are solved directly.
+            points: grid points K (>= 8).
+            rtol: load tolerance of the underlying solves.
+
+        Returns:
+            The table.
+
+        >>> t = WheelTable.build(Tire(), Soil.michigan_sandy_loam(15.0), 250e3)
+        >>> s = t.solve([0.03, 0.12])
+        >>> from terramech import Mode
+        >>> [Mode(int(m)).name for m in s.mode]
+        ['RIGID', 'FLEXIBLE']
+        """
+        if int(points) < 8:
+            raise InputError(
+                "points", f"must be >= 8; got {points}. The default is {TABLE_POINTS}."
+            )
+        k1 = check_range(
+            "tire_stiffness", tire_stiffness, 0.0, low_open=True, unit="N/m",
+            fix="Give the radial tire stiffness k1 in N/m.",
+        )  # fmt: skip
+        shapes = [np.shape(getattr(tire, n)) for n in _TIRE]
+        shapes += [np.shape(getattr(soil, n)) for n in _SOIL]
+        shape = np.broadcast_shapes(k1.shape, *shapes)
+        # Identical parameter sets (many copies of one car on one soil) share
+        # one table: tabulate the distinct ones and map every set to its own.
+        columns = {**_columns(tire, _TIRE, shape), **_columns(soil, _SOIL, shape)}
+        columns["k1"] = np.broadcast_to(k1, shape).reshape(-1, 1)
+        matrix = np.hstack(list(columns.values()))
+        distinct, inverse = np.unique(matrix, axis=0, return_inverse=True)
+        set_index = inverse.reshape(shape).astype(np.int64)
+        P = distinct.shape[0]
+        rows = {name: distinct[:, [k]] for k, name in enumerate(columns)}
+        sets_tire = Tire(**{n: rows[n] for n in _TIRE})
+        sets_soil = Soil(name=soil.name, **{n: rows[n] for n in _SOIL})
+        k1_sets = rows["k1"]
+        top = 0.5 * float(np.max(tire.radius)) if max_gap is None else float(max_gap)
+        check_range(
+            "max_gap", top, MIN_GAP * 10, low_open=True, unit="m",
+            fix="Give the largest gap to tabulate in metres.",
+        )  # fmt: skip
+        log0 = float(np.log(MIN_GAP))
+        step = (float(np.log(top)) - log0) / (int(points) - 1)
+        gaps = np.exp(log0 + step * np.arange(int(points)))[None, :]
+        grid = np.broadcast_to(gaps, (P, int(points)))
+        tight = min(rtol, _BUILD_RTOL)
+        state = solve_gap(grid, sets_tire, sets_soil, k1_sets, rtol=tight)
+        # Field-major storage: each lookup gathers (F, 4, m) and every field
+        # of the result is a contiguous row. ``values`` is its (P, K, F) view.
+        columns = np.stack([getattr(state, f) for f in _FIELDS])  # (F, P, K)
+        values = np.moveaxis(columns, 0, -1)
+        mode = np.asarray(state.mode)
+        ok = np.asarray(state.converged) & (np.asarray(state.status) == Status.OK)
+        offset, good = _stencils(mode, ok)
+        switch, sw_good = _switches(
+            mode, ok, gaps[0], sets_tire, sets_soil, k1_sets, tight
+        )
+        good = np.where(np.isnan(switch), good, sw_good)
+        # Certify every cell where interpolation errs most: at its midpoint,
+        # and in a switch cell at the middle of each side of the switch. A
+        # cell whose interpolant misses the direct solve there by more than
+        # CELL_RTOL (or gets the mode wrong) is solved directly. The check
+        # runs the lookup that solve runs.
+        cells = Cells.of(mode, offset, switch, good)
+        flat_columns = columns.reshape(len(_FIELDS), -1)
+        n_cells = int(points) - 1
+        log_lo = log0 + step * np.broadcast_to(np.arange(n_cells), good.shape)
+        log_sw = np.log(np.where(np.isnan(switch), np.exp(log_lo + 0.5 * step), switch))
+        probes = (0.5 * (log_lo + log_sw), 0.5 * (log_sw + log_lo + step))
+        every_cell = np.arange(good.size)
+        for probe in probes:
+            guess, guess_mode = in_cells(
+                flat_columns, cells, every_cell, ((probe - log_lo) / step).ravel(),
+                np.exp(probe).ravel(),
+            )  # fmt: skip
+            # The interpolated sinkage and deflection start the root finds
+            # (a start changes where they stop within their tolerance only).
+            start = guess.reshape(len(_FIELDS), *good.shape)
+            warm = {
+                f: np.where(
+                    np.isfinite(start[_FIELDS.index(f)]), start[_FIELDS.index(f)], 0.0
+                )
+                for f in ("rigid_sinkage", "deflection")
+            }
+            check = solve_gap(
+                np.exp(probe), sets_tire, sets_soil, k1_sets, rtol=tight,
+                warm_start=_Start(**warm),
+            )  # fmt: skip
+            exact = np.stack([getattr(check, f) for f in _FIELDS])  # (F, P, K - 1)
+            scale = np.moveaxis(_scales(np.moveaxis(exact, 0, -1), sets_tire), -1, 0)
+            exact, scale = exact.reshape(guess.shape), scale.reshape(guess.shape)
+            error = np.abs(guess - exact) <= CELL_RTOL * scale
+            fits = np.all(error, axis=0) & (
+                np.asarray(check.mode).ravel() == guess_mode
+            )
+            good &= fits.reshape(good.shape)
+        sound = ok[:, :-1] & ok[:, 1:]
+        for array in (columns, mode, good, offset, switch, sound, set_index):
+            array.setflags(write=False)
+        return cls(
+            tire=sets_tire,
+            soil=sets_soil,
+            tire_stiffness=k1_sets,
+            set_shape=tuple(shape),
+            set_index=set_index,
+            log_gap0=log0,
+            step=step,
+            values=values,
+            mode=mode,
+            good=good,
+            offset=offset,
+            switch=switch,
+            sound=sound,
+            rtol=rtol,
+        )
+
+    @classmethod
+    def cached(
+        cls,
+        tire: Tire,
+        soil: Soil,
+        tire_stiffness: ArrayLike,
+        *,
+        max_gap: float | None = None,
+        points: int = TABLE_POINTS,
+        rtol: float = DEFAULT_RTOL,
+    ) -> WheelTable:
+        """:meth:`build`, remembered for the same parameter values.
+
+        Many objects describing one soil and tire (one per model copy, say)
+        then share one table. The cache holds the last few tables.
+        """
+        k1 = np.asarray(tire_stiffness, dtype=float)
+        shapes = [np.shape(getattr(tire, n)) for n in _TIRE]
+        shapes += [np.shape(getattr(soil, n)) for n in _SOIL]
+        shape = np.broadcast_shapes(k1.shape, *shapes)
+        parts = [
+            np.broadcast_to(np.asarray(getattr(tire, n), float), shape) for n in _TIRE
+        ]
+        parts += [
+            np.broadcast_to(np.asarray(getattr(soil, n), float), shape) for n in _SOIL
+        ]
+        parts.append(np.broadcast_to(k1, shape))
+        key = (shape, b"".join(np.ascontiguousarray(p).tobytes() for p in parts))
+        key += (max_gap, int(points), float(rtol), soil.name)
+        table = _CACHE.get(key)
+        if table is None:
+            table = cls.build(tire, soil, k1, max_gap=max_gap, points=points, rtol=rtol)
+            if len(_CACHE) >= _CACHE_SIZE:
+                _CACHE.pop(next(iter(_CACHE)))
+            _CACHE[key] = table
+        return table
+
+    @property
+    def max_gap(self) -> float:
+        """The largest tabulated gap [m]."""
+        return float(np.exp(self.log_gap0 + self.step * (self.mode.shape[1] - 1)))
+
+    def solve(self, gap: ArrayLike, warm_start: WheelState | None = None) -> WheelState:
+        """The wheel states for gaps [m]: :func:`~terramech.wheel.solve.solve_gap` by table.
+
+        Args:
+            gap: gaps [m]; the set shape must broadcast to its shape.
+            warm_start: the previous state, used by the direct solves.
+
+        Returns:
+            The wheel states, fields of the shape of ``gap``.
+
+        Raises:
+            terramech.errors.InputError: for a non-finite gap or shapes that
+                do not broadcast.
+        """  # noqa: E501
+        return unpack_state(
+            *self.solve_packed(np.asarray(gap, dtype=float), warm_start)
+        )
+
+    def solve_packed(self, gap: np.ndarray, warm_start: WheelState | None = None):
+        """:meth:`solve`, packed: ``(values, codes, converged)`` (see :meth:`lookup`).
+
+        Raises:
+            terramech.errors.InputError: for a non-finite gap.
+        """
+        values, codes, flags, n_left, n_nonfinite = self.lookup(gap)
+        if n_nonfinite:
+            raise InputError(
+                "gap",
+                f"must be finite; got {float(gap[~np.isfinite(gap)].flat[0])}. "
+                "Check the wheel-centre and terrain heights.",
+            )
+        if n_left:
+            self.complete(gap, values, codes, flags, warm_start)
+        return values, codes, flags[1]
+
+    def kernel(self, shape: tuple[int, ...]) -> LookupArrays:
+        """What a lookup of gaps of ``shape`` needs, for the compiled kernels.
+
+        Raises:
+            terramech.errors.InputError: if the table's parameter sets do not
+                broadcast to ``shape``.
+        """
+        return LookupArrays(
+            self.base(shape), self.log_gap0, self.step, self.columns, self.cells
+        )
+
+    def lookup(self, gap: np.ndarray) -> tuple:
+        """What the table answers, packed: the step loops' fast path.
+
+        :meth:`solve` is this, :meth:`complete` where the table did not
+        answer, and :func:`~terramech.wheel.state.unpack_state`.
+
+        Args:
+            gap: (*shape) gaps [m], float.
+
+        Returns:
+            ``(values, codes, flags, n_left, n_nonfinite)``: (10, *shape)
+            values in the order of :data:`~terramech.wheel.state.VALUE_FIELDS`,
+            (2, *shape) int8 mode and status, (2, *shape) bool whether the
+            table answered and whether converged, the number of gaps left to
+            :meth:`complete`, and the number that are not finite (then
+            nothing else is meaningful).
+        """
+        shape = gap.shape
+        out, codes, flags, n_left, n_nonfinite = _lookup.lookup(
+            gap.reshape(-1), *self.kernel(shape)
+        )
+        F = len(_FIELDS)
+        return (
+            out.reshape(F, *shape),
+            codes.reshape(2, *shape),
+            flags.reshape(2, *shape),
+            n_left,
+            n_nonfinite,
+        )
+
+    def complete(self, gap, values, codes, flags, warm_start=None) -> None:
+        """Solve directly, in place, the gaps :meth:`lookup` left (finite gaps).
+
+        Gaps beyond the grid or in a cell that failed its certification;
+        ``warm_start`` (a :class:`~terramech.wheel.state.WheelState` of the
+        gaps' shape, or None) starts the root finds where the table cannot.
+        """
+        g = gap.reshape(-1)
+        shape = gap.shape
+        F, m = len(_FIELDS), g.size
+        out, codes, flags = (
+            values.reshape(F, m),
+            codes.reshape(2, m),
+            flags.reshape(2, m),
+        )
+        direct = np.flatnonzero(~flags[0])
+        K = self.mode.shape[1]
+        pos = (np.log(g[direct]) - self.log_gap0) / self.step
+        cell = np.floor(pos).astype(np.int64)
+        inside = (cell >= 0) & (cell <= K - 2)
+        sets = self.base(shape)[direct] // (K - 1)
+        warm = self._warm(direct, g[direct], sets, cell, inside, shape, warm_start)
+        self._direct(direct, g[direct], sets, warm, out, codes, flags)
+
+    def base(self, shape: tuple[int, ...]) -> np.ndarray:
+        """(m,) the first flat cell of each gap's parameter set: ``set (K - 1)``.
+
+        For gaps of ``shape`` (flattened); remembered for the last few shapes.
+        """
+        base = self._bases.get(shape)
+        if base is None:
+            try:
+                sets = np.broadcast_to(self.set_index, shape)
+            except ValueError:
+                raise InputError(
+                    "gap",
+                    f"shape {shape} does not broadcast with the table's parameter "
+                    f"sets of shape {self.set_shape}. Build the table with "
+                    "parameters shaped like the gaps (for example (n_copies, 1)).",
+                ) from None
+            base = sets.ravel() * (self.mode.shape[1] - 1)
+            base.setflags(write=False)
+            if len(self._bases) >= 8:
+                self._bases.pop(next(iter(self._bases)))
+            self._bases[shape] = base
+        return base
+
+    def _warm(self, idx, g, sets, cell, inside, shape, warm_start) -> WheelState:
+        """Starting points for the direct solves: the table's, else the caller's.
+
+        ``idx`` are the flat positions of the direct solves; ``g``, ``sets``,
+        ``cell`` and ``inside`` are theirs. Inside the grid the sinkage and
+        deflection are interpolated linearly between the cell's ends (close
+        enough to start a root find near its end even where the mode changes
+        in the cell).
+        """
+        warm = None
+        if warm_start is not None:
+            try:
+                warm = {
+                    k: np.broadcast_to(np.asarray(v), shape).ravel()[idx]
+                    for k, v in warm_start.as_dict().items()
+                }
+            except ValueError:
+                warm = None  # a state of another shape: start from the table
+        if warm is None:
+            warm = {f.name: np.zeros(idx.size) for f in fields(WheelState)}
+        here = inside.copy()
+        # Only sound cells start the root finds: next to a bottomed-out tire
+        # N(delta) is not monotone and a start there misleads the bracket.
+        here[here] = self.sound[sets[here], cell[here]]
+        if np.any(here):
+            s, c = sets[here], cell[here]
+            f = (np.log(g[here]) - self.log_gap0) / self.step - c
+            for name in ("rigid_sinkage", "deflection"):
+                k = _FIELDS.index(name)
+                lo, hi = self.values[s, c, k], self.values[s, c + 1, k]
+                value = np.array(warm[name], dtype=float)
+                value[here] = lo + f * (hi - lo)
+                warm[name] = value
+        return WheelState(**warm)
+
+    def _direct(self, idx, g, s, warm, out, codes, flags):
+        tire = Tire(**{n: np.asarray(getattr(self.tire, n))[s, 0] for n in _TIRE})
+        soil_fields = {n: np.asarray(getattr(self.soil, n))[s, 0] for n in _SOIL}
+        soil = Soil(name=self.soil.name, **soil_fields)
+        state = solve_gap(
+            g,
+            tire,
+            soil,
+            self.tire_stiffness[s, 0],
+            warm_start=warm,
+            rtol=self.rtol,
+        )
+        values, state_codes, converged = pack_state(state)
+        out[:, idx] = values
+        codes[:, idx] = state_codes
+        flags[1, idx] = converged
