@@ -9,10 +9,12 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import fields
 
 import numpy as np
 
-from terramech.errors import InputError
+from terramech.errors import InputError, range_text
+from terramech.fields import params
 from terramech.wheel.soil import SOIL_NAMES, Soil
 from terramech.wheel.solve import solve_load
 from terramech.wheel.state import RECORD_UNITS
@@ -21,15 +23,21 @@ from terramech.wheel.tire import Tire
 
 __all__ = ["WHEEL_FLAGS", "print_table", "register", "units"]
 
+#: The tire flags: flag, ``Tire`` field, metavar and what it is. Their
+#: units, ranges and defaults are the declaration's (:class:`Tire`).
+_TIRE_FLAGS = (
+    ("--slip", "slip", "I", "slip ratio"),
+    ("--p-agp", "ground_pressure", "PA", "average ground pressure"),
+    ("--radius", "radius", "M", "tire radius"),
+    ("--width", "width", "M", "tire width"),
+    ("--rebound", "rebound_ratio", "L", "soil rebound ratio"),
+)
+
 #: The inputs the wheel options set, and their flags (for error messages).
 WHEEL_FLAGS = {
     "load": "--load",
     "soil.moisture": "--moisture",
-    "tire.slip": "--slip",
-    "tire.ground_pressure": "--p-agp",
-    "tire.radius": "--radius",
-    "tire.width": "--width",
-    "tire.rebound_ratio": "--rebound",
+    **{f"tire.{name}": flag for flag, name, _, _ in _TIRE_FLAGS},
 }
 
 
@@ -46,13 +54,12 @@ def _soil(args) -> Soil:
 
 
 def _tire(args) -> Tire:
-    return Tire(
-        radius=args.radius,
-        width=args.width,
-        ground_pressure=args.p_agp,
-        slip=args.slip,
-        rebound_ratio=args.rebound,
-    )
+    return Tire(**{name: getattr(args, _dest(flag)) for flag, name, *_ in _TIRE_FLAGS})
+
+
+def _dest(flag: str) -> str:
+    """The attribute of the parsed arguments that ``flag`` sets."""
+    return flag.lstrip("-").replace("-", "_")
 
 
 def _print_record(record: dict[str, object]) -> None:
@@ -129,26 +136,15 @@ def _add_wheel_options(p: argparse.ArgumentParser, *, load_required: bool) -> No
         "--moisture", type=float, default=None, metavar="PCT",
         help="moisture of Michigan sandy loam [%%], 0 to 30 (default 15)",
     )  # fmt: skip
-    p.add_argument(
-        "--slip", type=float, default=0.2, metavar="I",
-        help="slip ratio in [0, 1] (default 0.2)",
-    )  # fmt: skip
-    p.add_argument(
-        "--p-agp", type=float, default=200e3, metavar="PA",
-        help="average ground pressure [Pa] (default 200000)",
-    )  # fmt: skip
-    p.add_argument(
-        "--radius", type=float, default=0.5, metavar="M",
-        help="tire radius [m] (default 0.5)",
-    )  # fmt: skip
-    p.add_argument(
-        "--width", type=float, default=0.15, metavar="M",
-        help="tire width [m] (default 0.15)",
-    )  # fmt: skip
-    p.add_argument(
-        "--rebound", type=float, default=0.0, metavar="L",
-        help="soil rebound ratio in [0, 1] (default 0)",
-    )  # fmt: skip
+    declared, defaults = params(Tire), {f.name: f.default for f in fields(Tire)}
+    for flag, name, metavar, what in _TIRE_FLAGS:
+        d = declared[name]
+        units = f" [{d.units}]" if d.units else ""
+        allowed = range_text(d.low, d.high, low_open=d.low_open, high_open=d.high_open)
+        p.add_argument(
+            flag, type=float, default=defaults[name], metavar=metavar,
+            help=f"{what}{units}, {allowed} (default {defaults[name]:g})",
+        )  # fmt: skip
     p.add_argument(
         "--soil", choices=SOIL_NAMES, default="michigan-sandy-loam",
         help="soil (default michigan-sandy-loam)",

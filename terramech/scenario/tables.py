@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from terramech.errors import InputError, check_integer, suggest
+from terramech.errors import InputError, check_choice, check_integer, suggest
 from terramech.fields import params
 from terramech.scenario.document import SOIL_KINDS, Scenario, ScenarioError, SoilSpec
 from terramech.scenario.keys import (
@@ -85,13 +85,10 @@ def number(path: str, value) -> float:
 
 
 def _string(path: str, value, allowed) -> str:
-    if not isinstance(value, str) or value not in allowed:
-        hint = suggest(value, allowed) if isinstance(value, str) else ""
-        raise ScenarioError(
-            path,
-            f"must be one of {', '.join(map(repr, allowed))}; got {value!r}.{hint}",
-        )
-    return value
+    try:
+        return check_choice(path, value, allowed)
+    except InputError as error:
+        raise error.as_type(ScenarioError) from None
 
 
 def _values(path: str, table: dict, names: dict[str, tuple[str, ...]] | None = None):

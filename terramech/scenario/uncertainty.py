@@ -56,7 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import pc
-from terramech.errors import InputError, suggest
+from terramech.errors import InputError, check_choice, suggest
 from terramech.scenario.keys import BUMP_KEYS, FIXED_KEYS, UNCERTAIN_KEYS
 
 __all__ = [
@@ -287,13 +287,10 @@ def _number(path: str, value) -> float:
 
 
 def _choice(path: str, value, allowed) -> str:
-    if not isinstance(value, str) or value not in allowed:
-        hint = suggest(value, allowed) if isinstance(value, str) else ""
-        raise UncertaintyError(
-            path,
-            f"must be one of {', '.join(map(repr, allowed))}; got {value!r}.{hint}",
-        )
-    return value
+    try:
+        return check_choice(path, value, allowed)
+    except InputError as error:
+        raise error.as_type(UncertaintyError) from None
 
 
 def _plain(message: str, parameter: str | None = None) -> UncertaintyError:

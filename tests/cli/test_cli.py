@@ -61,6 +61,15 @@ def test_wheel_options_reach_the_model(capsys):
     )
 
 
+def test_wheel_defaults_are_the_tires(capsys):
+    """Without tire flags the command solves Tire()'s wheel: the flags' defaults
+    are read from the declaration, so the two cannot drift apart."""
+    assert main(["wheel", "--load", "7000", "--json"]) == 0
+    record = json.loads(capsys.readouterr().out)
+    expected = solve_load(7000.0, Tire(), Soil.michigan_sandy_loam(15.0))
+    assert record["drawbar_pull"] == float(expected.drawbar_pull)  # same inputs
+
+
 def test_wheel_table_is_readable(capsys):
     assert main(["wheel", "--load", "4000", "--moisture", "15", "--slip", "0.2"]) == 0
     out = capsys.readouterr().out
