@@ -25,10 +25,18 @@ def test_the_batch_figures_are_measured():
     f = run.bench_batch(32, 0.3, 1)
     for key in ("bare_step_us_per_copy", "coupled_step_us_per_copy",
                 "coupled_over_bare_step", "batched_speedup_vs_loop",
-                "coupled_setup_ms_per_copy", "coupled_run_over_bare_step"):  # fmt: skip
+                "coupled_run_over_bare_step"):  # fmt: skip
         assert f[key] > 0, key
     assert f["coupled_over_bare_step"] == pytest.approx(
         f["coupled_step_us_per_copy"] / f["bare_step_us_per_copy"]
+    )
+    # The setup is the run's time beyond its steps at the marginal step cost:
+    # a difference of two timings, so on a noisy machine it may come out 0
+    # (clamped), never negative. Asserted is what it is computed from.
+    steps = run.Run(speed=20.0, duration=0.3).n_steps
+    beyond = f["coupled_run_us_per_copy_step"] - f["coupled_step_us_per_copy"]
+    assert f["coupled_setup_ms_per_copy"] == pytest.approx(
+        max(0.0, beyond) * steps / 1e3, rel=1e-9, abs=1e-12
     )
 
 
