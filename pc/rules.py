@@ -26,7 +26,7 @@ from pc._checks import _choice, _integer
 # (``hermite_genz_keister``), for the weight ``exp(-t**2)`` on the real line.
 # Only the nodes t >= 0 are listed; the rules are symmetric. The number of
 # points, the exactness degree and the moments are checked in
-# tests/test_pc_grids.py against the standard normal.
+# tests/pc/test_grids.py against the standard normal.
 _GENZ_KEISTER_PHYSICISTS = {
     1: (
         (0.0,),

@@ -27,6 +27,7 @@ terramech.errors.InputError: spring.stiffness must be > 0 N/m; got -1.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -180,22 +181,27 @@ def params(cls) -> dict[str, Param]:
 
     The ``key`` of each is filled in (the field name where none was declared).
     """
-    out = {}
-    for f in dataclasses.fields(cls):
-        declared = f.metadata.get("param")
-        if declared is not None:
-            out[f.name] = dataclasses.replace(declared, key=declared.key or f.name)
-    return out
+    return dict(_declared(cls, "param"))
 
 
 def choices(cls) -> dict[str, Choice]:
     """The :class:`Choice` of every named-option field of a dataclass, by field name."""
-    out = {}
+    return dict(_declared(cls, "choice"))
+
+
+@functools.cache
+def _declared(cls, kind: str) -> tuple[tuple[str, Any], ...]:
+    """``(field name, declaration)`` of the fields declared ``kind``, key filled in.
+
+    Cached per class: every instance's ``__post_init__`` asks for them.
+    """
+    out = []
     for f in dataclasses.fields(cls):
-        declared = f.metadata.get("choice")
+        declared = f.metadata.get(kind)
         if declared is not None:
-            out[f.name] = dataclasses.replace(declared, key=declared.key or f.name)
-    return out
+            key = declared.key or f.name
+            out.append((f.name, dataclasses.replace(declared, key=key)))
+    return tuple(out)
 
 
 def outputs(cls) -> tuple[Output, ...]:
@@ -224,10 +230,10 @@ def check_params(obj, prefix: str) -> None:
         terramech.errors.InputError: naming ``prefix.field``, its range, the
             value and the fix.
     """
-    for name, declared in choices(type(obj)).items():
+    for name, declared in _declared(type(obj), "choice"):
         check_choice(f"{prefix}.{name}", getattr(obj, name), declared.allowed,
                      fix=declared.fix)  # fmt: skip
-    for name, declared in params(type(obj)).items():
+    for name, declared in _declared(type(obj), "param"):
         value = getattr(obj, name)
         if declared.infinite and _is_inf(value):
             object.__setattr__(obj, name, math.inf)

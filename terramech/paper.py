@@ -442,7 +442,7 @@ def set_d(out: str | os.PathLike, settings: Settings | None = None) -> list[dict
     """Set D: drawbar pull coefficient against slip, and tractive force against sinkage.
 
     On flat ground the car stays at rest on the soil (the state does not
-    change: ``tests/test_car.py``), so each run's front-left wheel is
+    change: ``tests/vehicle/test_simulate.py``), so each run's front-left wheel is
     averaged over the second half of a short run (0.2 s; quick 0.05 s).
     Every slip and moisture node is one copy of one lock-step batch.
 

@@ -34,6 +34,7 @@ class ProgressBar:
         total: the work in all (nodes of a study, frames of a video).
         done: work already done (resumed) at the start.
         unit: what is counted (``"nodes"``, ``"frames"``).
+        label: what the work is, shown first (``"rendering run.mp4"``), or "".
         enabled: False draws nothing (``--quiet``).
         stream: where to draw (default stderr).
     """
@@ -44,10 +45,12 @@ class ProgressBar:
         done: float = 0.0,
         *,
         unit: str = "nodes",
+        label: str = "",
         enabled: bool = True,
         stream: TextIO | None = None,
     ):
         self.unit = unit
+        self.prefix = f"{label}: " if label else ""
         self.stream = sys.stderr if stream is None else stream
         isatty = getattr(self.stream, "isatty", lambda: False)
         self.enabled = bool(enabled and isatty())
@@ -72,8 +75,9 @@ class ProgressBar:
         filled = int(width * self.done / self.total)
         bar = "#" * filled + " " * (width - filled)
         rest = _clock(remaining) if remaining == remaining else "--:--"
+        done = f"{self.done:.0f}" if self.done.is_integer() else f"{self.done:.1f}"
         self.stream.write(
-            f"\r{self.unit} {self.done:.1f}/{self.total} [{bar}]  elapsed "
+            f"\r{self.prefix}{self.unit} {done}/{self.total} [{bar}]  elapsed "
             f"{_clock(elapsed)}  remaining {rest} "
         )
         self.stream.flush()

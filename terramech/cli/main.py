@@ -39,10 +39,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, "wheel_options", False):
-        args.moisture_given = args.moisture is not None
-        if args.moisture is None:
-            args.moisture = 15.0
     func: Callable[[argparse.Namespace], int] = args.func
     try:
         return func(args)

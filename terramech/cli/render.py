@@ -80,8 +80,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
         )
     node, stride = _node(args.node), _stride(args.terrain_stride)
     recording = load_recording(args.results, node=node)
-    if args.time is not None:
-        recording.check_time(args.time, name="--time")
+    if args.time is not None:  # before the renderer starts; render_file checks again
+        recording.check_time(args.time)
     for note in recording.notes:
         print(f"terramech render: note: {note}", file=sys.stderr)
     try:
@@ -107,7 +107,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
         def progress(done: int, total: int) -> None:
             if not bars:
-                bars.append(ProgressBar(total, unit="frames", enabled=kind != ".png"))
+                bars.append(
+                    ProgressBar(total, unit="frames", label=f"rendering {args.out}",
+                                enabled=kind != ".png")
+                )  # fmt: skip
             bars[0].update(done)
 
         start = time.perf_counter()

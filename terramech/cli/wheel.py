@@ -42,15 +42,14 @@ WHEEL_FLAGS = {
 
 
 def _soil(args) -> Soil:
-    if args.soil == "michigan-sandy-loam":
-        return Soil.michigan_sandy_loam(args.moisture)
-    if args.moisture_given:
+    """The soil of ``--soil`` and ``--moisture`` (unset: the soil's default)."""
+    if args.soil != "michigan-sandy-loam" and args.moisture is not None:
         raise InputError(
             "--moisture",
             f"applies only to --soil michigan-sandy-loam; got --soil {args.soil}. "
             "Drop --moisture or choose michigan-sandy-loam.",
         )
-    return Soil.named(args.soil)
+    return Soil.named(args.soil, args.moisture)
 
 
 def _tire(args) -> Tire:
@@ -109,10 +108,8 @@ def _cmd_sweep(args) -> int:
     if args.variable == "moisture":  # the swept values set the moisture
         args.flags = {**args.flags, "soil.moisture": "--start/--stop"}
     soil = None if args.variable == "moisture" else _soil(args)
-    result: Sweep = sweep(
-        args.variable, values, load=args.load, moisture=args.moisture,
-        tire=_tire(args), soil=soil,
-    )  # fmt: skip
+    result: Sweep = sweep(args.variable, values, load=args.load, tire=_tire(args),
+                          soil=soil)  # fmt: skip
     rows = result.rows()
     if args.json:
         print(json.dumps({"variable": args.variable, "rows": rows}))
@@ -152,7 +149,7 @@ def _add_wheel_options(p: argparse.ArgumentParser, *, load_required: bool) -> No
     p.add_argument(
         "--json", action="store_true", help="print one JSON object (SI units)"
     )
-    p.set_defaults(flags=WHEEL_FLAGS, wheel_options=True)
+    p.set_defaults(flags=WHEEL_FLAGS)
 
 
 def register(subparsers) -> None:

@@ -23,7 +23,14 @@ from terramech.fields import choices, params
 from terramech.scenario.document import SoilSpec
 from terramech.vehicle.params import Vehicle
 from terramech.vehicle.run import Run
-from terramech.vehicle.terrain import Bump, Flat, Sinusoidal, Stochastic
+from terramech.vehicle.terrain import (
+    DEFAULT_RESOLUTION,
+    MAX_RESOLUTION,
+    Bump,
+    Flat,
+    Sinusoidal,
+    Stochastic,
+)
 from terramech.wheel.soil import Soil
 from terramech.wheel.tire import Tire
 
@@ -31,6 +38,7 @@ __all__ = [
     "BUMP_KEYS",
     "CUSTOM_SOIL_KEYS",
     "FIXED_KEYS",
+    "MEAN_KINDS",
     "RUN_KEYS",
     "SOIL_KEYS",
     "TABLES",
@@ -58,6 +66,9 @@ def table_keys(cls) -> tuple[str, ...]:
 
 #: The kinds of ``terrain.kind``.
 TERRAIN_KINDS = ("flat", "sinusoidal", "bump", "stochastic")
+
+#: The deterministic kinds a stochastic terrain's ``mean`` may take.
+MEAN_KINDS = TERRAIN_KINDS[:-1]
 
 VEHICLE_KEYS = table_keys(Vehicle)
 TIRE_KEYS = table_keys(Tire)
@@ -219,7 +230,7 @@ def key_reference() -> list[KeyInfo]:
         for r in _rows("bump", Bump)
     ]  # fmt: skip
     rows += [
-        KeyInfo("terrain.mean", "", "'flat'", "flat | sinusoidal | bump",
+        KeyInfo("terrain.mean", "", "'flat'", " | ".join(MEAN_KINDS),
                 f"no: {_NAME}"),
         KeyInfo("terrain.kl_terms", "", "4", "integer >= 1",
                 f"no: {_TERRAIN_ONLY['kl_terms']}"),
@@ -227,7 +238,8 @@ def key_reference() -> list[KeyInfo]:
                 "yes (one standard-normal input per term)"),
         KeyInfo("terrain.seed", "", "", "integer >= 0",
                 f"no: {_TERRAIN_ONLY['seed']}"),
-        KeyInfo("terrain.resolution", "m", "0.05", "in (0, 0.2]",
+        KeyInfo("terrain.resolution", "m", f"{DEFAULT_RESOLUTION:g}",
+                range_text(0.0, MAX_RESOLUTION, low_open=True),
                 f"no: {_TERRAIN_ONLY['resolution']}"),
     ]  # fmt: skip
     return rows + _rows("run", Run)

@@ -20,6 +20,7 @@ from terramech.scenario.document import SOIL_KINDS, Scenario, ScenarioError, Soi
 from terramech.scenario.keys import (
     BUMP_KEYS,
     CUSTOM_SOIL_KEYS,
+    MEAN_KINDS,
     RUN_KEYS,
     SOIL_KEYS,
     TABLES,
@@ -168,6 +169,9 @@ def _soil(table: dict) -> SoilSpec:
 
 
 _DETERMINISTIC = {"flat": Flat, "sinusoidal": Sinusoidal}
+#: The keys of the deterministic terrains, in the order they are checked.
+_DETERMINISTIC_KEYS = (*dict.fromkeys(k for c in (Flat, Sinusoidal) for k in params(c)),
+                       "bumps")  # fmt: skip
 _STOCHASTIC_ONLY = ("mean", "std", "correlation_x", "correlation_y", "kl_terms",
                     "field", "seed")  # fmt: skip
 
@@ -176,8 +180,7 @@ def _deterministic_terrain(
     kind: str, table: dict, path: str
 ) -> Flat | Sinusoidal | Bumps:
     allowed = ("bumps",) if kind == "bump" else tuple(params(_DETERMINISTIC[kind]))
-    used = [k for k in ("level", "amplitude", "wavelength_x", "wavelength_y", "bumps")
-            if k in table]  # fmt: skip
+    used = [k for k in _DETERMINISTIC_KEYS if k in table]
     for key in used:
         if key not in allowed:
             raise ScenarioError(
@@ -236,9 +239,7 @@ def _terrain(table: dict) -> tuple[Terrain, float]:
         rest = {k: v for k, v in table.items() if k not in ("kind", "resolution")}
         return _deterministic_terrain(kind, rest, "terrain"), resolution
 
-    mean_kind = _string(
-        "terrain.mean", table.get("mean", "flat"), ("flat", "sinusoidal", "bump")
-    )
+    mean_kind = _string("terrain.mean", table.get("mean", "flat"), MEAN_KINDS)
     rest = {
         k: v for k, v in table.items()
         if k not in ("kind", "resolution", *_STOCHASTIC_ONLY)

@@ -135,18 +135,9 @@ def run_nodes(
     result = simulate_copies(copies, every=every, progress=progress, nthread=threads)
     arrays = {
         "time": np.broadcast_to(result.time, (result.n_copies, result.time.size)),
-        "travel": result.travel,
-        "heave": result.heave,
-        "pitch": result.pitch,
-        "roll": result.roll,
-        "bounce": result.bounce,
-        "compression": result.compression,
-        "terrain_height": result.terrain_height,
-        "complete": result.complete,
-        "n_valid": result.n_valid,
         "message": np.array(result.messages, dtype=str),
     }
-    for name, array in result.wheel.items():
+    for name, array in result.arrays().items():
         arrays[_WHEEL_NAMES.get(name, name)] = array
     return arrays
 

@@ -12,10 +12,11 @@ Pure modules (numpy and scipy), imported here:
 - :mod:`~terramech.vehicle.ode`: the hand-coded ODE of the same car.
 
 MuJoCo is confined to the model (:mod:`~terramech.vehicle.model`), the
-wheel-soil coupling (:mod:`~terramech.vehicle.coupling`) and the step loops
+wheel-soil coupling (:mod:`~terramech.vehicle.coupling`), the step loops
 (:mod:`~terramech.vehicle.simulate` for one run,
-:mod:`~terramech.vehicle.batch` for lock-step copies); import those
-modules (or use :mod:`terramech`'s names) to load it.
+:mod:`~terramech.vehicle.batch` for lock-step copies) and their
+:mod:`~terramech.vehicle.recorder`; import those modules (or use
+:mod:`terramech`'s names) to load it.
 """
 
 from terramech.vehicle.outputs import OUTPUTS, WHEEL_LABELS

@@ -79,7 +79,10 @@ if lookup.numba is not None:
             ``(z, out, codes, flags, n_left, n_nonfinite)``: (n, W)
             wheel-centre heights, and :func:`~terramech.wheel.lookup.lookup`'s
             answers on the (n W) gaps; ``n_nonfinite`` also counts non-finite
-            velocities (then nothing else is meaningful, nothing was written).
+            velocities (then nothing else is meaningful: a non-finite
+            velocity stops the call before anything is written, a non-finite
+            gap leaves the loads of the wheels before it written, and the
+            numpy step that follows rewrites them).
         """
         n, W = h.shape
         m = n * W

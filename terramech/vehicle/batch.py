@@ -57,6 +57,7 @@ from terramech.vehicle.model import (
 )
 from terramech.vehicle.params import Vehicle
 from terramech.vehicle.recorder import Recorder
+from terramech.vehicle.rest import rest_wheel_heights
 from terramech.vehicle.result import CarResult
 from terramech.vehicle.run import Run, wheel_terrain_heights
 from terramech.vehicle.terrain import Heightfield
@@ -329,10 +330,8 @@ def simulate_copies(
     batch.set_models(models)
     qpos, qvel = batch.bind("qpos"), batch.bind("qvel")
     xfrc, qfrc = batch.bind("xfrc_applied"), batch.bind("qfrc_applied")
-    k1 = np.asarray(vehicle_all.tire_stiffness, dtype=float)[..., None]
-    loads = np.broadcast_to(vehicle_all.static_tire_loads(), (n, 4))
-    gap0, warm = ground_all.rest_gap(loads, k1)
-    scratch = _rest(copies, models, names, heights[0], gap0, qpos, qvel)
+    wheel_height, warm = rest_wheel_heights(vehicle_all, ground_all, heights[0])
+    scratch = _rest(copies, models, names, wheel_height, qpos, qvel)
     batch.forward(stage=_VEL)
     xipos = batch.bind("xipos")
     coupling = CarCoupling(names, vehicle_all, ground_all, warm)
@@ -385,8 +384,8 @@ def simulate_copies(
     )
 
 
-def _rest(copies, models, names, h0, gap0, qpos, qvel) -> dict[int, mujoco.MjData]:
-    """Every copy at rest on its ground; equal copies share one placement.
+def _rest(copies, models, names, wheel_height, qpos, qvel) -> dict[int, mujoco.MjData]:
+    """Every copy at rest on its wheel heights (n, 4); equal copies share one placement.
 
     Returns:
         One scratch ``MjData`` per distinct model.
@@ -394,7 +393,7 @@ def _rest(copies, models, names, h0, gap0, qpos, qvel) -> dict[int, mujoco.MjDat
     scratch: dict[int, mujoco.MjData] = {}
     rests: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
     for i, c in enumerate(copies):
-        target = h0[i] + float(c.ground.tire.radius) - gap0[i]
+        target = wheel_height[i]
         try:
             key = (id(models[i]), c.vehicle, target.tobytes())
             hash(key)

@@ -44,7 +44,7 @@ from terramech.vehicle.model import CarModel
 from terramech.vehicle.params import Vehicle
 from terramech.vehicle.result import failure_message, not_finite_message
 from terramech.wheel.ground import Ground, SoilGround
-from terramech.wheel.solve import gap
+from terramech.wheel.solve import check_gap, gap
 from terramech.wheel.state import WheelState, unpack_state
 
 __all__ = [
@@ -245,18 +245,22 @@ class WheelSoilCoupling:
                 return step
         z = xipos[:, self.bodies, 2]
         finite = None
-        if not np.isfinite(z.sum() + qvel[:, self.dofs].sum()):
-            finite = np.all(np.isfinite(z), axis=1) & np.all(
-                np.isfinite(qvel[:, self.dofs]), axis=1
-            )
+        rates = qvel[:, self.dofs]
+        if not np.isfinite(z.sum() + rates.sum()):
+            finite = np.all(np.isfinite(z), axis=1) & np.all(np.isfinite(rates), axis=1)
         gaps = gap(terrain_height, z, self.radius)
         out = None if finite is None else ~finite
         if active is not None:
             out = ~active if out is None else out | ~active
         if out is not None:  # solved as airborne: no root finds, no effect
             gaps = np.where(out[:, None], -1.0, gaps)
-        if self._table is not None:
-            values, codes, converged = self._table.solve_packed(gaps, self.warm_start())
+        if self._table is not None:  # the warm start only where the table defers
+            values, codes, flags, n_left, n_nonfinite = self._table.lookup(gaps)
+            if n_nonfinite:
+                check_gap(gaps)
+            if n_left:
+                self._table.complete(gaps, values, codes, flags, self.warm_start())
+            converged = flags[1]
         else:
             values, codes, converged = self.ground.solve_packed(
                 gaps, self.tire_stiffness, self.warm_start()
@@ -410,9 +414,9 @@ def coupling_forces(
         The forces, gaps and wheel states.
 
     >>> from terramech.wheel import RigidGround
-    >>> hook = coupling_forces(RigidGround(), Vehicle(), np.zeros((1, 4)),
-    ...                        np.full((1, 4), 0.49), np.zeros((1, 4)))
-    >>> hook.wheel_force.round(6).tolist()
+    >>> forces = coupling_forces(RigidGround(), Vehicle(), np.zeros((1, 4)),
+    ...                          np.full((1, 4), 0.49), np.zeros((1, 4)))
+    >>> forces.wheel_force.round(6).tolist()
     [[2500.0, 2500.0, 2500.0, 2500.0]]
     """
     gaps = gap(

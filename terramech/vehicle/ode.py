@@ -113,8 +113,9 @@ class _Car:
         """The gaps and the ground's wheel states for terrain and wheel heights.
 
         Returns:
-            The gaps (1, 4) [m], the wheel states and whether every wheel
-            converged with a finite load.
+            The gaps [m] of ``h``'s shape ((1, 4) in the right-hand side,
+            (T, 4) for the recorded samples), the wheel states and whether
+            every wheel converged with a finite load.
         """
         gaps = gap(h, z, self.radius)
         values, codes, converged = self.ground.solve_packed(gaps, self.k1, self.warm)
@@ -224,7 +225,7 @@ def simulate_ode(
                  fix="RK45 is the default.")  # fmt: skip
     vehicle, ground, run, hf = run_inputs(terrain, vehicle, ground, run)
     times = run.times()
-    wheel_terrain_heights(hf, vehicle, run)  # checks the run stays on the grid
+    heights = wheel_terrain_heights(hf, vehicle, run)  # and the run stays on the grid
     car = _Car(vehicle, ground, hf, run)
     if initial_state is None:
         y0, warm = rest_state(vehicle, ground, car.terrain(np.asarray(0.0)))
@@ -265,14 +266,14 @@ def simulate_ode(
         samples.append(solution.y)
         done = stop
     y = np.concatenate(samples, axis=1)
-    return _result(car, y, times[: y.shape[1]], run, raise_on_failure, times.size)
+    n = y.shape[1]
+    return _result(car, y, times[:n], heights[:n], run, raise_on_failure, times.size)
 
 
 def _result(
-    car: _Car, y, time, run: Run, raise_on_failure: bool, total: int
+    car: _Car, y, time, h, run: Run, raise_on_failure: bool, total: int
 ) -> CarResult:
     u, _, _ = car.suspension(y)
-    h = car.terrain(time)
     car.warm = None
     _, state, _ = car.wheels(h, y[3:7].T)
     result = CarResult(

@@ -14,7 +14,7 @@ from terramech.vehicle.params import Vehicle
 from terramech.wheel.ground import Ground
 from terramech.wheel.state import WheelState
 
-__all__ = ["corner_map", "rest_pose", "rest_state"]
+__all__ = ["corner_map", "rest_pose", "rest_state", "rest_wheel_heights"]
 
 
 def corner_map(vehicle: Vehicle) -> np.ndarray:
@@ -47,14 +47,40 @@ def rest_pose(
     return float(z2), float(theta), float(phi), z - A @ np.array([z2, theta, phi])
 
 
+def rest_wheel_heights(
+    vehicle: Vehicle, ground: Ground, terrain_height: ArrayLike
+) -> tuple[np.ndarray, WheelState]:
+    """The wheel-centre heights at rest, each tire carrying its static load.
+
+    ``Z_i = h_i + R - gap_i`` with the gap at which the ground carries
+    ``W_i = F0_i + m1 g`` (:meth:`~terramech.wheel.ground.SoilGround.rest_gap`;
+    docs/model.md §2 and §4b). The one rest placement of the MuJoCo car (one
+    or many copies) and the ODE.
+
+    Args:
+        vehicle: the vehicle; fields one value, or (n,) for n copies.
+        ground: the ground; fields one value, or (n, 1).
+        terrain_height: h_i under the wheels [m], (4,) or (n, 4).
+
+    Returns:
+        ``(Z, state)``: the wheel-centre heights [m] and the wheel states at
+        rest, both of the terrain heights' shape.
+    """
+    h = np.asarray(terrain_height, dtype=float)
+    loads = np.broadcast_to(vehicle.static_tire_loads(), h.shape)
+    k1 = np.asarray(vehicle.tire_stiffness, dtype=float)[..., None]
+    gap, state = ground.rest_gap(loads, k1)
+    return h + ground.tire.radius - gap, state
+
+
 def rest_state(
     vehicle: Vehicle, ground: Ground, terrain_height: ArrayLike
 ) -> tuple[np.ndarray, WheelState]:
     """The state at rest on the ground, in the ODE's 14 coordinates.
 
-    Every tire carries its static load ``W_i = F0_i + m1 g`` at the sinkage
-    that load gives (docs/model.md §2); the body sits on the wheels with
-    the suspensions at their static compression (:func:`rest_pose`).
+    Every tire carries its static load (:func:`rest_wheel_heights`); the
+    body sits on the wheels with the suspensions at their static compression
+    (:func:`rest_pose`).
 
     Args:
         vehicle: the vehicle.
@@ -65,9 +91,6 @@ def rest_state(
         ``(y0, state)``: ``z2, theta, phi, Z_1..Z_4`` and seven zero rates,
         (14,), and the wheel states at rest, fields (4,).
     """
-    gap, state = ground.rest_gap(
-        vehicle.static_tire_loads(), float(vehicle.tire_stiffness)
-    )
-    Z = np.asarray(terrain_height, dtype=float) + float(ground.tire.radius) - gap
+    Z, state = rest_wheel_heights(vehicle, ground, terrain_height)
     z2, theta, phi, _ = rest_pose(vehicle, Z)
     return np.concatenate([[z2, theta, phi], Z, np.zeros(7)]), state

@@ -3,8 +3,9 @@
 :class:`CarResult` is the time series of one run, MuJoCo's or the ODE's;
 its recorded fields are declared as outputs (units, long name, plot label:
 :func:`terramech.fields.output`), which the results files and the plots
-read. :func:`failure_message` is the one place a stopped run's message is
-written, for every step loop and the ODE.
+read. The messages of a stopped run are written here, for every step loop
+and the ODE: :func:`failure_message` (a bad wheel) and
+:func:`not_finite_message` (a state that is not finite).
 """
 
 from __future__ import annotations

@@ -46,6 +46,7 @@ from terramech.vehicle.model import (
 )
 from terramech.vehicle.params import Vehicle
 from terramech.vehicle.recorder import Recorder
+from terramech.vehicle.rest import rest_wheel_heights
 from terramech.vehicle.result import CarResult, RunStopped, SimulationError
 from terramech.vehicle.run import Run, run_inputs, terrain_at, wheel_terrain_heights
 from terramech.vehicle.terrain import Heightfield, Terrain
@@ -109,17 +110,15 @@ def simulate(
     names = CarModel.of(model)
 
     if initial_state is None:
-        gap0, warm = ground.rest_gap(
-            vehicle.static_tire_loads(), float(vehicle.tire_stiffness)
-        )
-        set_rest(model, data, names, vehicle, heights[0] + ground.tire.radius - gap0)
+        wheel_height, warm = rest_wheel_heights(vehicle, ground, heights[0])
+        set_rest(model, data, names, vehicle, wheel_height)
         warm = warm[None]
     else:
         place_state(model, data, names, vehicle, initial_state)
         warm = None
 
     recorder = Recorder(names, 1, run.n_steps + 1, _ALL_FIELDS)
-    hook = _Hook(CarCoupling(names, vehicle, ground, warm), data, recorder)
+    hook = _CarStep(CarCoupling(names, vehicle, ground, warm), data, recorder)
     if run.integrator == "euler":
         message = _run_euler(model, data, hook, heights, run.n_steps)
     else:
@@ -136,10 +135,12 @@ def simulate(
     return result
 
 
-class _Hook:
+class _CarStep:
     """The coupling of one MuJoCo car, as one copy of a batch: (1, ...) views."""
 
-    def __init__(self, coupling: CarCoupling, data: mujoco.MjData, recorder: Recorder):
+    def __init__(
+        self, coupling: CarCoupling, data: mujoco.MjData, recorder: Recorder | None
+    ):
         self.coupling, self.recorder = coupling, recorder
         self.xipos, self.qvel = data.xipos[None], data.qvel[None]
         self.xfrc, self.qfrc = data.xfrc_applied[None], data.qfrc_applied[None]
@@ -159,7 +160,7 @@ class _Hook:
         return None
 
 
-def _run_euler(model, data, hook: _Hook, heights: np.ndarray, n_steps: int):
+def _run_euler(model, data, hook: _CarStep, heights: np.ndarray, n_steps: int):
     """Semi-implicit Euler: the coupling between ``mj_step1`` and ``mj_step2``."""
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
     for k in range(n_steps + 1):
@@ -172,7 +173,7 @@ def _run_euler(model, data, hook: _Hook, heights: np.ndarray, n_steps: int):
     return None
 
 
-def _run_rk4(model, data, hook: _Hook, hf: Heightfield, vehicle: Vehicle, run: Run):
+def _run_rk4(model, data, hook: _CarStep, hf: Heightfield, vehicle: Vehicle, run: Run):
     """MuJoCo's RK4 with the coupling as its control callback, at every stage.
 
     Stage j of step k runs at ``t_k + c_j dt`` with ``c = 0, 1/2, 1/2, 1``;
@@ -261,24 +262,17 @@ def coupled_control(
     names = CarModel.of(model)
     xs, ys = vehicle.corner_x(), vehicle.corner_y()
     h0 = terrain.height(run.start_x + xs, ys)
-    gap0, warm0 = ground.rest_gap(
-        vehicle.static_tire_loads(), float(vehicle.tire_stiffness)
-    )
+    wheel_height, warm0 = rest_wheel_heights(vehicle, ground, h0)
     data.time = 0.0
-    set_rest(model, data, names, vehicle, h0 + ground.tire.radius - gap0)
-    coupling = CarCoupling(names, vehicle, ground, warm0[None])
-    views = (data.xipos[None], data.qvel[None])
-    forces = (data.xfrc_applied[None], data.qfrc_applied[None])
+    set_rest(model, data, names, vehicle, wheel_height)
+    hook = _CarStep(CarCoupling(names, vehicle, ground, warm0[None]), data, None)
 
     def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
         x = run.travel(d.time)
         d.mocap_pos[names.carrier_mocap, 0] = x
-        h = terrain.height(x + xs, ys)[None, :]
-        step = coupling.step(*views, h, *forces)
-        if not step.sound:
-            message = step.message(0, float(d.time))
-            if message is not None:
-                raise SimulationError(message, None)
+        message = hook(d, terrain.height(x + xs, ys), record=False)
+        if message is not None:
+            raise SimulationError(message, None)
 
     previous = mujoco.get_mjcb_control()
     mujoco.set_mjcb_control(control)

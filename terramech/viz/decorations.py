@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from terramech.errors import InputError
+from terramech.errors import InputError, check_integer
 from terramech.vehicle.params import WHEELS
 from terramech.viz.figures import MODE_COLORS
 from terramech.viz.recording import Recording
@@ -186,15 +186,7 @@ def auto_stride(
     3
     """
     if stride is not None:
-        if isinstance(stride, bool) or not isinstance(stride, int | np.integer):
-            raise InputError(
-                "terrain_stride", f"must be an integer >= 1; got {stride!r}."
-            )
-        if stride < 1:
-            raise InputError(
-                "terrain_stride", f"must be an integer >= 1; got {stride!r}."
-            )
-        return int(stride)
+        return check_integer("terrain_stride", stride, 1)
     if points is None:
         return 1
     k = 1

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from terramech.errors import InputError
+from terramech.errors import InputError, check_integer
 from terramech.scenario.build import scenario_heightfield
 from terramech.scenario.document import Scenario
 from terramech.scenario.nodes import scenario_at
@@ -136,13 +136,8 @@ class Recording:
             return f"{name}, node {self.node} of {self.n_nodes}"
         return name
 
-    def check_time(self, time: float, name: str = "time") -> float:
-        """``time`` as a float if it lies within the run, else InputError.
-
-        Args:
-            time: a time [s].
-            name: how to call it in the message (``--time`` on the CLI).
-        """
+    def check_time(self, time: float) -> float:
+        """``time`` [s] as a float if it lies within the run, else InputError."""
         try:
             value = float(time)
         except (TypeError, ValueError):
@@ -150,7 +145,7 @@ class Recording:
         tol = 1e-9 * max(1.0, abs(self.end))
         if not (self.start - tol <= value <= self.end + tol):
             raise InputError(
-                name,
+                "time",
                 f"must lie within the run, [{self.start:g}, {self.end:g}] "
                 f"s for {str(self.path)!r}; got {time!r}. Give a time inside the "
                 "run.",
@@ -227,11 +222,7 @@ def decimate(hf, stride: int):
     Returns:
         The heightfield (``hf`` itself for k = 1).
     """
-    if isinstance(stride, bool) or not isinstance(stride, int | np.integer):
-        raise InputError("terrain_stride", f"must be an integer >= 1; got {stride!r}.")
-    k = int(stride)
-    if k < 1:
-        raise InputError("terrain_stride", f"must be an integer >= 1; got {stride!r}.")
+    k = check_integer("terrain_stride", stride, 1)
     if k == 1:
         return hf
     k = min(k, hf.nrow - 1, hf.ncol - 1)

@@ -5,7 +5,7 @@
   Carlo);
 - :func:`plot_pdfs`: probability densities of an output at chosen times,
   Monte Carlo (a kernel density of the runs) beside collocation (a kernel
-  density of the surrogate, :meth:`pc.Expansion.pdf`), as Fig. 12;
+  density of 10 000 samples of the surrogate), as Fig. 12;
 - :func:`plot_modes`: the probability of the flexible mode over time, per
   wheel, beside the deterministic run's mode;
 - :func:`plot_study`: the standard set for one study.
@@ -113,7 +113,8 @@ def plot_pdfs(
     """Probability densities of one output at chosen times (Fig. 12).
 
     Monte Carlo: a Gaussian kernel density of the runs; collocation: one of
-    10 000 samples of the surrogate (:meth:`pc.Expansion.pdf`). An output
+    10 000 samples of the surrogate
+    (:meth:`~terramech.study.runner.StudyResult.samples`). An output
     that is constant over the nodes at a time is drawn as a vertical line.
 
     Args:
@@ -195,7 +196,7 @@ def plot_study(
     ``chassis.png`` (heave, pitch, roll, rear-right bounce), ``wheel_fl.png``
     (the front-left wheel's sinkage, resistance, tractive force, drawbar pull,
     torque and load), ``modes.png`` and ``pdf_fl.png`` (the front-left
-    sinkage and drawbar pull densities at three times).
+    drawbar pull's densities at three times).
 
     Returns:
         The paths, by kind.

@@ -1,7 +1,7 @@
 """The wheel-soil physics: one wheel, or many, on deformable soil.
 
-Pure functions and frozen dataclasses on arrays, numpy and scipy only (the
-optional numba extra compiles the table lookup): Bekker pressure-sinkage and
+Pure functions and frozen dataclasses on arrays, numpy only (the optional
+numba extra compiles the table lookup): Bekker pressure-sinkage and
 Janosi-Hanamoto shear (:mod:`~terramech.wheel.bekker`), the rigid wheel and
 the flexible tire (:mod:`~terramech.wheel.rigid`,
 :mod:`~terramech.wheel.flexible`), the choice between them and the solves

@@ -16,17 +16,16 @@ from functools import cache
 
 import numpy as np
 
+from terramech.errors import check_integer
+
 #: Default number of Gauss-Legendre points per contact section.
 QUADRATURE_POINTS = 16
 
 
 @cache
 def _legendre01(points: int) -> tuple[np.ndarray, np.ndarray]:
-    if points < 2:
-        raise ValueError(
-            f"quadrature_points must be >= 2; got {points}. The default is "
-            f"{QUADRATURE_POINTS}."
-        )
+    check_integer("quadrature_points", points, 2,
+                  fix=f"The default is {QUADRATURE_POINTS}.")  # fmt: skip
     x, w = np.polynomial.legendre.leggauss(points)
     s = 0.5 * (x + 1.0)
     weights = 0.5 * w

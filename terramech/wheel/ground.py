@@ -24,7 +24,14 @@ from numpy.typing import ArrayLike
 from terramech.errors import check_choice
 from terramech.wheel.soil import Soil
 from terramech.wheel.solve import DEFAULT_RTOL, solve_gap, solve_load
-from terramech.wheel.state import Mode, Status, WheelState, pack_state
+from terramech.wheel.state import (
+    VALUE_FIELDS,
+    Mode,
+    WheelState,
+    empty_state,
+    pack_state,
+    unpack_state,
+)
 from terramech.wheel.table import WheelTable
 from terramech.wheel.tire import Tire
 
@@ -32,6 +39,9 @@ __all__ = ["GROUND_METHODS", "REST_RTOL", "Ground", "RigidGround", "SoilGround"]
 
 #: How :class:`SoilGround` solves the wheels: tabulated (fast) or directly.
 GROUND_METHODS = ("table", "direct")
+
+#: Rows of a packed state (:data:`~terramech.wheel.state.VALUE_FIELDS`).
+_LOAD, _NORMAL_LOAD = VALUE_FIELDS.index("load"), VALUE_FIELDS.index("normal_load")
 
 #: How closely a wheel at rest carries its load: :meth:`SoilGround.rest_gap`
 #: refines the gap until ``|W - load| <= REST_RTOL max(load, 1 N)``.
@@ -186,26 +196,7 @@ class RigidGround:
         warm_start: WheelState | None = None,
     ) -> WheelState:
         """The wheel states for gaps [m]: ``W = k1 max(gap, 0)``, any shape."""
-        del warm_start  # nothing to iterate
-        gap = np.asarray(gap, dtype=float)
-        k1 = np.asarray(tire_stiffness, dtype=float)
-        load = k1 * np.maximum(gap, 0.0)
-        zero = np.zeros(load.shape)
-        return WheelState(
-            mode=np.where(gap > 0.0, Mode.RIGID, Mode.AIRBORNE).astype(np.int8),
-            status=np.full(load.shape, Status.OK, dtype=np.int8),
-            converged=np.ones(load.shape, dtype=bool),
-            load=load,
-            normal_load=load.copy(),
-            sinkage=zero,
-            deflection=zero,
-            critical_pressure=zero,
-            tractive_force=zero,
-            drawbar_pull=zero,
-            torque=zero,
-            resistance=zero,
-            rigid_sinkage=zero,
-        )
+        return unpack_state(*self.solve_packed(gap, tire_stiffness, warm_start))
 
     def solve_packed(
         self,
@@ -213,8 +204,19 @@ class RigidGround:
         tire_stiffness: ArrayLike,
         warm_start: WheelState | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`solve`, packed (:func:`~terramech.wheel.state.pack_state`)."""
-        return pack_state(self.solve(gap, tire_stiffness, warm_start))
+        """:meth:`solve`, packed (:func:`~terramech.wheel.state.pack_state`).
+
+        Every output but the load (and the normal load, equal to it) is zero,
+        the status OK and every wheel converged.
+        """
+        del warm_start  # nothing to iterate
+        gap = np.asarray(gap, dtype=float)
+        load = np.asarray(tire_stiffness, dtype=float) * np.maximum(gap, 0.0)
+        values, codes, converged = empty_state(load.shape)
+        values[_LOAD] = load
+        values[_NORMAL_LOAD] = load
+        codes[0] = np.where(gap > 0.0, Mode.RIGID, Mode.AIRBORNE)
+        return values, codes, converged
 
     def rest_gap(
         self, load: np.ndarray, tire_stiffness: ArrayLike

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import ArrayLike
 
-from terramech.errors import InputError, check_range
+from terramech.errors import InputError, check_choice, check_range
 from terramech.fields import REQUIRED, check_params, param
 
 __all__ = ["MOISTURE_RANGE", "SOIL_NAMES", "Soil"]
@@ -132,12 +132,8 @@ class Soil:
         """
         if name == "michigan-sandy-loam":
             return cls.michigan_sandy_loam(15.0 if moisture is None else moisture)
-        if name not in _LITERATURE:
-            raise InputError(
-                "soil.name",
-                f"must be one of {', '.join(SOIL_NAMES)}; got {name!r}. "
-                "Use a listed soil or build a custom Soil(...).",
-            )
+        check_choice("soil.name", name, SOIL_NAMES, quote=False,
+                     fix="Use a listed soil or build a custom Soil(...).")  # fmt: skip
         if moisture is not None:
             raise InputError(
                 "soil.moisture",

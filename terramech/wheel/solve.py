@@ -48,7 +48,9 @@ from terramech.wheel.tire import Tire
 __all__ = [
     "DEFAULT_RTOL",
     "WHEEL_MODELS",
+    "check_gap",
     "gap",
+    "rigid_series_root",
     "solve_gap",
     "solve_load",
 ]
@@ -118,6 +120,22 @@ class _Out:
             self.codes.reshape(2, *shape),
             self.converged.reshape(shape),
         )
+
+
+def check_gap(gap: np.ndarray) -> np.ndarray:
+    """``gap`` [m] (a float array) if every gap is finite.
+
+    Raises:
+        terramech.errors.InputError: naming the first gap that is not.
+    """
+    bad = ~np.isfinite(gap)
+    if np.any(bad):
+        raise InputError(
+            "gap",
+            f"must be finite; got {float(gap[bad].flat[0])}. "
+            "Check the wheel-centre and terrain heights.",
+        )
+    return gap
 
 
 def _warm(warm_start: WheelState | None, name: str, shape) -> np.ndarray | None:
@@ -352,13 +370,7 @@ def solve_gap(
     >>> bool(abs(s.load[1] - 250e3 * (0.05 - s.sinkage[1])) < 1e-9)
     True
     """
-    g = np.asarray(gap, dtype=float)
-    if np.any(~np.isfinite(g)):
-        raise InputError(
-            "gap",
-            f"must be finite; got {float(g[~np.isfinite(g)].flat[0])}. "
-            "Check the wheel-centre and terrain heights.",
-        )
+    g = check_gap(np.asarray(gap, dtype=float))
     k1 = check_range(
         "tire_stiffness",
         tire_stiffness,
@@ -444,9 +456,9 @@ def rigid_series_root(
             start cold), or None for the series guess.
         rtol: relative tolerance on |N - W| / W.
         quadrature_points: Gauss points per contact section.
-        forces: ``forces(z, ws) -> (4, K)`` rigid N, F, Fd, T
-            (:func:`~terramech.wheel.rigid.rigid_forces`; a benchmark
-            passes a counting wrapper).
+        forces: ``forces(z, ws, quadrature_points) -> (4, K)``, the rigid
+            N, F, Fd, T of K wheels (:func:`~terramech.wheel.rigid.rigid_forces`;
+            a benchmark passes a counting wrapper).
 
     Returns:
         The :class:`~terramech.wheel._roots.Root`: ``x`` the sinkage (M,) [m]

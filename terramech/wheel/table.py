@@ -36,7 +36,7 @@ from terramech.fields import outputs, params
 from terramech.wheel import lookup as _lookup
 from terramech.wheel.lookup import Cells, in_cells
 from terramech.wheel.soil import Soil
-from terramech.wheel.solve import DEFAULT_RTOL, solve_gap
+from terramech.wheel.solve import DEFAULT_RTOL, check_gap, solve_gap
 from terramech.wheel.state import (
     VALUE_FIELDS,
     Status,
@@ -199,8 +199,9 @@ class WheelTable:
         set_index: (S) which of the P distinct parameter sets each is.
         log_gap0: log of the first grid gap [log m].
         step: grid spacing in log(gap).
-        values: (P, K, 10) the interpolated fields at the grid points (a
-            view of field-major storage).
+        values: (P, K, F) the interpolated fields at the grid points, in the
+            order of :data:`~terramech.wheel.state.VALUE_FIELDS` (a view of
+            field-major storage).
         mode: (P, K) the mode at the grid points.
         good: (P, K - 1) whether cell k (between points k and k + 1) may be
             interpolated (certified at its midpoint).
@@ -444,11 +445,7 @@ class WheelTable:
         """
         values, codes, flags, n_left, n_nonfinite = self.lookup(gap)
         if n_nonfinite:
-            raise InputError(
-                "gap",
-                f"must be finite; got {float(gap[~np.isfinite(gap)].flat[0])}. "
-                "Check the wheel-centre and terrain heights.",
-            )
+            check_gap(gap)
         if n_left:
             self.complete(gap, values, codes, flags, warm_start)
         return values, codes, flags[1]
@@ -474,7 +471,7 @@ class WheelTable:
             gap: (*shape) gaps [m], float.
 
         Returns:
-            ``(values, codes, flags, n_left, n_nonfinite)``: (10, *shape)
+            ``(values, codes, flags, n_left, n_nonfinite)``: (F, *shape)
             values in the order of :data:`~terramech.wheel.state.VALUE_FIELDS`,
             (2, *shape) int8 mode and status, (2, *shape) bool whether the
             table answered and whether converged, the number of gaps left to

@@ -204,14 +204,13 @@ class _NaNAfter(RigidGround):
         super().__init__()
         object.__setattr__(self, "_left", [steps])
 
-    def solve(self, gap, tire_stiffness, warm_start=None):
-        state = super().solve(gap, tire_stiffness, warm_start)
+    def solve_packed(self, gap, tire_stiffness, warm_start=None):
+        # What the coupling calls every step (and solve, for the rest gap).
+        values, codes, converged = super().solve_packed(gap, tire_stiffness, warm_start)
         self._left[0] -= 1
         if self._left[0] < 0:
-            load = state.load.copy()
-            load[..., 1] = np.nan
-            return WheelState(**{**state.as_dict(), "load": load})
-        return state
+            values[0][..., 1] = np.nan  # the tire load of wheel FR
+        return values, codes, converged
 
 
 def test_failure_names_wheel_and_time_and_keeps_the_result():

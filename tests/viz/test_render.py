@@ -207,13 +207,13 @@ def test_progress_bar_line():
             return True
 
     stream = Terminal()
-    bar = ProgressBar(6, unit="frames", stream=stream)
+    bar = ProgressBar(6, unit="frames", label="rendering x.mp4", stream=stream)
     bar.update(3, force=True)
     bar.update(6)
     bar.close()
     text = stream.getvalue()
-    assert text.startswith("\rframes 3.0/6 [") and "remaining" in text
-    assert text.endswith("\n") and "frames 6.0/6" in text
+    assert text.startswith("\rrendering x.mp4: frames 3/6 [") and "remaining" in text
+    assert text.endswith("\n") and "frames 6/6" in text
 
 
 def test_video_times():
