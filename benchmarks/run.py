@@ -431,40 +431,47 @@ def bench_drive(n: int, duration: float, repeats: int) -> dict[str, float]:
     n copies in lock step on the sinusoidal terrain: the prescribed car at
     10 m/s, and the car of ``mjcf/car_drive.xml`` from 10 m/s under a
     wheel-speed servo to 10 m/s (its slips change every step, so every step
-    solves the wheels at new slips). The marginal cost of a step, as in
-    :func:`bench_batch` (a run of ``2 duration`` less one of ``duration``,
-    so that setup does not count); the four runs of a repeat are timed one
-    after the other, and the ratio is the median of the repeats' ratios.
+    solves the wheels at new slips). A step's cost is the time of a run's
+    step loop alone, from its first progress report (step 0 done) to its
+    last (the last step), over the steps between: setup and the results'
+    assembly do not count, as they would not in a long run, and no
+    difference of two noisy timings is taken. The runs alternate
+    (prescribed, free, prescribed, ...); each kind's figure is its best
+    over the repeats (what the machine can do: on a shared machine other
+    work only ever adds time, as ``timeit`` reasons), the ratio that of the
+    two bests; ``drive_over_prescribed_step_median`` is the median of the
+    ratios of the runs side by side, for comparison.
     """
     kinds = {
-        "prescribed": lambda d: Run(speed=10.0, duration=d),
-        "drive": lambda d: Run(speed=10.0, duration=d, drive="speed", rim_speed=10.0),
+        "prescribed": Run(speed=10.0, duration=duration),
+        "drive": Run(speed=10.0, duration=duration, drive="speed", rim_speed=10.0),
     }
-    copies, steps = {}, {}
-    for kind, make in kinds.items():
-        short, long = make(duration), make(2 * duration)
-        hf = run_heightfield(Sinusoidal(), Vehicle(), long)
-        copies[kind] = [
-            [Copy(hf, Vehicle(), SoilGround(), r) for _ in range(n)]
-            for r in (short, long)
-        ]
-        steps[kind] = long.n_steps - short.n_steps
-        simulate_copies(copies[kind][0])  # tables and kernels, outside the timing
+    copies = {}
+    for kind, r in kinds.items():
+        hf = run_heightfield(Sinusoidal(), Vehicle(), r)
+        copies[kind] = [Copy(hf, Vehicle(), SoilGround(), r) for _ in range(n)]
+        simulate_copies(copies[kind])  # tables and kernels, outside the timing
+
+    def step_cost(kind: str) -> float:  # [s] per copy-step, the loop alone
+        marks: list[tuple[float, float]] = []
+        simulate_copies(
+            copies[kind], progress=lambda f: marks.append((f, time.perf_counter()))
+        )
+        (f0, t0), (f1, t1) = marks[0], marks[-1]
+        return (t1 - t0) / ((f1 - f0) * kinds[kind].n_steps * n)
+
     per: dict[str, list[float]] = {kind: [] for kind in kinds}
     for _ in range(repeats):
         for kind in kinds:
-            t = []
-            for cs in copies[kind]:
-                start = time.perf_counter()
-                simulate_copies(cs)
-                t.append(time.perf_counter() - start)
-            per[kind].append((t[1] - t[0]) / (steps[kind] * n))
+            per[kind].append(step_cost(kind))
+    best = {kind: min(t) for kind, t in per.items()}
     ratios = [d / p for d, p in zip(per["drive"], per["prescribed"], strict=True)]
     return {
         "drive_copies": n,
-        "prescribed_step_us_per_copy": statistics.median(per["prescribed"]) * 1e6,
-        "drive_step_us_per_copy": statistics.median(per["drive"]) * 1e6,
-        "drive_over_prescribed_step": statistics.median(ratios),
+        "prescribed_step_us_per_copy": best["prescribed"] * 1e6,
+        "drive_step_us_per_copy": best["drive"] * 1e6,
+        "drive_over_prescribed_step": best["drive"] / best["prescribed"],
+        "drive_over_prescribed_step_median": statistics.median(ratios),
     }
 
 
@@ -549,10 +556,11 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     _show(figures, "direct_fallback_share", "(goal < 0.01)")
 
     print("8. the car that drives itself against the prescribed car (64 copies)")
-    figures.update(bench_drive(64, 0.2 if quick else 1.0, 1 if quick else 5))
+    figures.update(bench_drive(64, 0.2 if quick else 1.0, 1 if quick else 9))
     _show(figures, "prescribed_step_us_per_copy")
     _show(figures, "drive_step_us_per_copy")
     _show(figures, "drive_over_prescribed_step", "(goal <= 1.5)")
+    _show(figures, "drive_over_prescribed_step_median", "(each repeat's own)")
 
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")

@@ -81,10 +81,10 @@ def test_the_direct_fallbacks_are_counted():
 
 def test_the_drive_figure_is_the_ratio_of_its_parts():
     f = run.bench_drive(8, 0.1, 1)
-    # One repeat: the median ratio is that repeat's, the two medians' ratio.
-    # (Each figure is a difference of two short timings on a noisy machine:
-    # its sign is not asserted, only what it is computed from.)
+    # One repeat: the best times are that repeat's, and the median ratio is
+    # its ratio. (Each figure is a difference of two short timings on a
+    # noisy machine: its sign is not asserted, only what it is made of.)
     assert f["drive_copies"] == 8
-    assert f["drive_over_prescribed_step"] == pytest.approx(
-        f["drive_step_us_per_copy"] / f["prescribed_step_us_per_copy"]
-    )
+    ratio = f["drive_step_us_per_copy"] / f["prescribed_step_us_per_copy"]
+    assert f["drive_over_prescribed_step"] == pytest.approx(ratio)
+    assert f["drive_over_prescribed_step_median"] == pytest.approx(ratio)

@@ -39,6 +39,7 @@ copies: :meth:`SoilContact.step` on a batch's bound arrays
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import threading
 from collections.abc import Callable, Iterator, Sequence
@@ -58,10 +59,11 @@ from terramech.plugin.kinematics import (
     signed_slip,
     speed_weight,
 )
+from terramech.plugin.terrain import CopiesTerrain
 from terramech.vehicle.terrain import check_grade
 from terramech.wheel.slip_table import SlipTable
 from terramech.wheel.soil import Soil
-from terramech.wheel.solve import DEFAULT_RTOL, solve_gap
+from terramech.wheel.solve import DEFAULT_RTOL, check_gap, solve_gap
 from terramech.wheel.state import Mode, Status, WheelState, empty_state, unpack_state
 from terramech.wheel.tire import Tire
 
@@ -133,6 +135,11 @@ class ContactStep:
 
     def __init__(self, **values):
         self.__dict__.update(values)
+
+    @functools.cached_property
+    def state(self) -> WheelState:
+        """The wheel states (unpacked from ``packed`` when first read)."""
+        return unpack_state(*self.packed)
 
     def failed(self) -> np.ndarray:
         """(n,) the copies whose state is not finite or whose wheels failed."""
@@ -304,6 +311,14 @@ class SoilContact:
         self._table = None if method == "direct" else _uniform(
             self.tire, self._soil, self._regions, self.tire_stiffness
         )  # fmt: skip
+        # The whole step in one compiled call: one slip table for every
+        # wheel, and heightfields (or level ground) under them.
+        self._fused = (
+            self._compiled
+            and self._table is not None
+            and _contact_kernel.fused_step is not None
+            and (terrain is None or isinstance(terrain, CopiesTerrain))
+        )
 
     # -- the step ----------------------------------------------------------
 
@@ -352,6 +367,8 @@ class SoilContact:
         Returns:
             The step; ``arrays["xfrc_applied"]`` holds the wheels' forces.
         """
+        if self._fused:
+            return self._step_fused(arrays, active)
         if self._compiled:
             return self._step_compiled(arrays, active)
         xipos, cvel = arrays["xipos"], arrays["cvel"]
@@ -397,18 +414,28 @@ class SoilContact:
 
     def _result(self, active, **values) -> ContactStep:
         """The :class:`ContactStep` of a step's values, and whether it is sound."""
-        state, finite = values["state"], values["finite"]
-        bad = ~np.asarray(state.converged) | ~np.isfinite(state.load)
+        finite = values["finite"]
+        if "state" in values:
+            state = values["state"]
+            converged, load = state.converged, state.load
+        else:  # packed: (values, codes, converged)
+            converged, load = self._packed[2], self._packed[0][0]
+        bad = ~np.asarray(converged) | ~np.isfinite(load)
         if active is not None:
             bad &= np.asarray(active, dtype=bool)[:, None]
         sound = bool(finite.all()) and not bad.any()
         return ContactStep(**values, sound=sound, n=finite.size, packed=self._packed)
 
+    def _warm_state(self, shape) -> WheelState | None:
+        """The last step's states (the root finds' warm start), if of ``shape``."""
+        warm = self._warm
+        if isinstance(warm, tuple):  # packed by the fused step
+            warm = unpack_state(*warm)
+        return warm if warm is not None and warm.shape == shape else None
+
     def _solve(self, gap, slip, x, y) -> WheelState:
         """Step 3: the wheels' states at their gaps and slips, warm-started."""
-        warm = self._warm
-        if warm is not None and warm.shape != gap.shape:
-            warm = None
+        warm = self._warm_state(gap.shape)
         if self._table is not None:
             packed = self._slip_table().solve_packed(gap, slip, warm)
             state = unpack_state(*packed)
@@ -458,6 +485,80 @@ class SoilContact:
             spin_rate=spin, ground_speed=v, gap=gap, terrain_height=h,
             centre=centre, longitudinal=longitudinal, finite=finite,
         )  # fmt: skip
+
+    def _step_fused(self, arrays, active) -> ContactStep:
+        """:meth:`step` in one compiled call; Python solves what the table left."""
+        xipos = arrays["xipos"]
+        n, W = xipos.shape[0], len(self.wheels)
+        table = self._slip_table()
+        if self._scratch is None or self._scratch[0].shape[0] != n:
+            radius = np.ascontiguousarray(np.broadcast_to(self.radius, (n, W)))
+            slip0 = np.asarray(self.tire.slip, dtype=float)
+            prescribed = np.ascontiguousarray(np.broadcast_to(slip0, (n, W)))
+            if self.terrain is None:
+                grids = (np.zeros(1), *(np.zeros(1, np.int64) for _ in range(3)),
+                         np.zeros((1, 4)))  # fmt: skip
+                grid_of, off = np.full(n, -1, dtype=np.int64), np.zeros(n, bool)
+            else:
+                if self.terrain.grid_of.size != n:
+                    raise InputError(
+                        "terrain",
+                        f"holds the heightfields of {self.terrain.grid_of.size} "
+                        f"copies; the step has {n}. Give one per copy.",
+                    )
+                grids, grid_of, off = (
+                    self.terrain.grids, self.terrain.grid_of, self.terrain.off
+                )  # fmt: skip
+            level = self.grade == 0.0
+            grade_add = 0.0 if self.graded_terrain else self.grade
+            scratch = (np.empty((n, W, 3)), np.empty((n, W, 3)), np.empty((n, W)),
+                       np.empty((n, W)), off)  # axle, forward, x, y; off  # fmt: skip
+            fixed = (self.bodies, self.spin_joints, self.roots, self.normal, radius,
+                     self.speed_floor, prescribed, *grids, grid_of, grade_add,
+                     level, self._cos, *table.kernel, *scratch)  # fmt: skip
+            self._scratch = (radius, np.ones(n, dtype=bool), fixed)
+        every, fixed = self._scratch[1:]
+        axle, forward = fixed[-5], fixed[-4]
+        # Fresh each step: a recording keeps them.
+        centre = np.empty((n, W, 3))
+        planar = np.empty((8, n, W))
+        flags2 = np.empty((2, n), dtype=bool)
+        out = np.empty((n, W, _contact_kernel.F))  # point-major
+        codes = np.empty((2, n, W), dtype=np.int8)
+        flags = np.empty((2, n, W), dtype=bool)
+        run = every if active is None else np.asarray(active, bool)
+        xfrc = arrays["xfrc_applied"]
+        n_left, n_bad, n_nonfinite = _contact_kernel.fused_step(
+            xipos, arrays["xmat"], arrays["xaxis"], arrays["cvel"],
+            arrays["subtree_com"], xfrc, run, centre, planar, flags2, out, codes,
+            flags, *fixed,
+        )  # fmt: skip
+        values = out.transpose(2, 0, 1)  # (F, n, W)
+        spin, v, slip, direction, weight, h, gap, longitudinal = planar
+        finite, keep = flags2
+        if n_bad:  # never from finite kinematics: name what is wrong
+            check_gap(gap)
+            check_range("slip", slip, -1.0, 1.0)
+        if n_left:
+            table.complete(gap, slip, values, codes, flags,
+                           self._warm_state(gap.shape))  # fmt: skip
+            _contact_kernel.write_forces(
+                xfrc, self.bodies, self.spin_joints, self.normal, forward, axle,
+                values[_contact_kernel.LOAD], values[_contact_kernel.PULL],
+                values[_contact_kernel.TORQUE], direction, weight, keep,
+                longitudinal,
+            )  # fmt: skip
+        self._packed = self._warm = (values, codes, flags[1])
+        step = {
+            "slip": slip, "direction": direction, "weight": weight,
+            "spin_rate": spin, "ground_speed": v, "gap": gap, "terrain_height": h,
+            "centre": centre, "longitudinal": longitudinal, "finite": finite,
+        }  # fmt: skip
+        if n_left:
+            return self._result(active, **step)
+        # Every wheel answered by the table (converged, finite) or airborne.
+        step.update(sound=n_nonfinite == 0, n=n, packed=self._packed)
+        return ContactStep(**step)
 
     def _slip_table(self):
         """The slip table of the one tire, soil and k1 (built on first use)."""
@@ -557,7 +658,7 @@ class SoilContact:
 
     def empty_state(self, n: int) -> WheelState:
         """Airborne states of n copies' wheels, fields (n, W)."""
-        return empty_state((n, len(self.wheels)))
+        return unpack_state(*empty_state((n, len(self.wheels))))
 
 
 def _body(model, name: str, k: int) -> int:

@@ -39,19 +39,30 @@ class CopiesTerrain:
         self._groups = [(self.heightfields[rows[0]], np.array(rows)) for rows in
                         groups.values()]  # fmt: skip
         self.off = np.zeros(len(self.heightfields), dtype=bool)
+        grids = [hf for hf, _ in self._groups]
+        sizes = [hf.ncol * hf.nrow for hf in grids]
+        self.grid_of = np.empty(len(self.heightfields), dtype=np.int64)
+        for g, (_, rows) in enumerate(self._groups):
+            self.grid_of[rows] = g
+        #: The heightfields for :func:`~terramech.plugin._contact_kernel.grid_heights`:
+        #: ``(heights, offset, ncol, nrow, box)``, the grids one after another.
+        self.grids = (
+            np.ascontiguousarray(np.concatenate([hf.flat_heights for hf in grids])),
+            np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64),
+            np.array([hf.ncol for hf in grids], dtype=np.int64),
+            np.array([hf.nrow for hf in grids], dtype=np.int64),
+            np.array([[*hf.x_range, *hf.y_range] for hf in grids], dtype=float),
+        )
 
     def height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Heights [m] at the wheels' (x, y) [m], (n, W)."""
         out = np.empty(np.shape(x))
         self.off[:] = False
-        if _contact_kernel.AVAILABLE and x.ndim == 2:
-            for hf, rows in self._groups:
-                (x0, x1), (y0, y1) = hf.x_range, hf.y_range
-                _contact_kernel.grid_heights(
-                    hf.flat_heights, hf.ncol, hf.nrow, x0, x1, y0, y1,
-                    np.ascontiguousarray(x), np.ascontiguousarray(y), rows, out,
-                    self.off,
-                )  # fmt: skip
+        if _contact_kernel.AVAILABLE and np.ndim(x) == 2:
+            _contact_kernel.grid_heights(
+                *self.grids, self.grid_of, np.ascontiguousarray(x, dtype=float),
+                np.ascontiguousarray(y, dtype=float), out, self.off,
+            )  # fmt: skip
             return out
         for hf, rows in self._groups:
             xs, ys = x[rows], y[rows]

@@ -566,10 +566,12 @@ def _simulate_drive_copies(copies, run, every, nthread, progress) -> CopiesResul
             if active is not None and active.size == 0:
                 break
             step = hook(None if active is None else running)
-            off = running & terrain.off
-            for i in np.flatnonzero(off):
-                messages[i] = off_terrain_message(t, float(qpos[i, drive.travel_qpos]))
-            active = _stop(running, off, active)
+            if np.count_nonzero(terrain.off):
+                off = running & terrain.off
+                for i in np.flatnonzero(off):
+                    x = float(qpos[i, drive.travel_qpos])
+                    messages[i] = off_terrain_message(t, x)
+                active = _stop(running, off, active)
             if k % every == 0:
                 kinematics = sample_kinematics(qpos, qvel, drive, step)
                 rec.add(qpos, recorded_sample(step), kinematics)

@@ -27,6 +27,7 @@ runs lock-step copies of it through :class:`DriveStep` too.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -201,19 +202,21 @@ def recorded_sample(step):
 
 
 def sample_kinematics(qpos, qvel, drive: DriveModel, step) -> dict[str, np.ndarray]:
-    """A drive sample's travel, speed, slips, spin rates and terrain heights."""
+    """A drive sample's travel, speed, slips, spin rates and terrain heights.
+
+    Views of the live arrays: the recorder copies them.
+    """
     return {
-        "travel": qpos[:, drive.travel_qpos].copy(),
-        "speed": qvel[:, drive.travel_dof].copy(),
+        "travel": qpos[:, drive.travel_qpos],
+        "speed": qvel[:, drive.travel_dof],
         "slip": step.slip,
         "spin_rate": step.spin_rate,
         "terrain_height": step.terrain_height,
     }
 
 
-@dataclass(frozen=True)
-class _Sample:
-    """What :meth:`Recorder.add` reads of a step."""
+class _Sample(NamedTuple):
+    """What :meth:`Recorder.add` reads of a step (a tuple: made every step)."""
 
     wheel_height: np.ndarray
     values: np.ndarray

@@ -1,10 +1,13 @@
 """The samples of a run of n model copies, recorded step by step.
 
 One recorder for a single run (n = 1) and for lock-step copies: a sample is
-kept as the arrays the step made (the positions copied, the wheel states as
-the coupling packed them) and written into (n, T, ...) arrays in blocks of
-:attr:`Recorder.BLOCK` samples, one assignment per field and block instead
-of one per field and step.
+copied into block buffers of :attr:`Recorder.BLOCK` samples (the positions,
+the wheel states as the coupling packed them, the kinematics), and each
+block is written into the (n, T, ...) arrays in one assignment per field.
+Copying at once, rather than keeping the step's arrays until the block is
+written, lets the next step's arrays reuse memory still in the cache (fresh
+memory for each of 64 steps made the compiled plugin step half as slow
+again).
 """
 
 from __future__ import annotations
@@ -63,60 +66,77 @@ class Recorder:
         self._values = [
             (i, name) for i, name in enumerate(VALUE_FIELDS) if name in self.arrays
         ]
-        self.pending: list[tuple] = []
+        self._block: dict[str, np.ndarray] | None = None  # (BLOCK, ...) each
+        self._kinematics: tuple[str, ...] = ()
+        self._pending = 0
         self.written = 0
 
     @property
     def n_recorded(self) -> int:
         """Samples recorded so far (written or pending)."""
-        return self.written + len(self.pending)
+        return self.written + self._pending
 
     def add(self, qpos: np.ndarray, step, kinematics=None) -> None:
         """Keep the next sample: every copy's positions and the coupling step.
 
         Args:
-            qpos: (n, nq) the positions (copied).
-            step: the :class:`~terramech.vehicle.coupling.CouplingStep`.
+            qpos: (n, nq) the positions.
+            step: the :class:`~terramech.vehicle.coupling.CouplingStep` (or
+                anything with its ``wheel_height``, ``values``, ``codes``
+                and ``converged``).
             kinematics: a car that drives itself: its ``travel`` and
                 ``speed`` (n,), ``slip``, ``spin_rate`` and
                 ``terrain_height`` (n, 4) by name;
                 None for a prescribed car (they are known before the run:
                 :meth:`finish` takes them).
+
+        Everything is copied: the arrays given may change afterwards.
         """
-        self.pending.append(
-            (qpos.copy(), step.wheel_height, step.values, step.codes, step.converged,
-             kinematics)
-        )  # fmt: skip
-        if len(self.pending) == self.BLOCK:
+        parts = {
+            "qpos": qpos, "wheel_height": step.wheel_height, "values": step.values,
+            "codes": step.codes, "converged": step.converged,
+        }  # fmt: skip
+        if kinematics is not None:
+            parts.update(kinematics)
+        if self._block is None:
+            self._block = {
+                name: np.empty((self.BLOCK, *np.shape(v)), dtype=np.asarray(v).dtype)
+                for name, v in parts.items()
+            }
+            self._kinematics = tuple(kinematics or ())
+        j = self._pending
+        block = self._block
+        for name, v in parts.items():
+            block[name][j] = v
+        self._pending = j + 1
+        if self._pending == self.BLOCK:
             self.flush()
 
     def flush(self) -> None:
         """Write the pending samples."""
-        if not self.pending:
+        b = self._pending
+        if not b:
             return
-        s0, s1 = self.written, self.n_recorded
-        names, out = self.names, self.arrays
+        s0, s1 = self.written, self.written + b
+        names, out, block = self.names, self.arrays, self._block
 
-        def block(j):  # (b, ...) from the pending samples' j-th arrays
-            return np.array([p[j] for p in self.pending])
+        def pending(name):  # (n, b, ...) from the block's first b samples
+            return block[name][:b].swapaxes(0, 1)
 
-        q = block(0).swapaxes(0, 1)  # (n, b, nq)
+        q = pending("qpos")  # (n, b, nq)
         for k, name in enumerate(_CHASSIS):
             out[name][:, s0:s1] = q[:, :, names.chassis_qpos[k]]
         out["compression"][:, s0:s1] = q[:, :, names.slide_qpos]
-        out["bounce"][:, s0:s1] = block(1).swapaxes(0, 1)
-        values, codes = block(2), block(3)  # (b, F, n, 4), (b, 2, n, 4)
+        out["bounce"][:, s0:s1] = pending("wheel_height")
+        values, codes = block["values"][:b], block["codes"][:b]  # (b, F | 2, n, 4)
         for i, name in self._values:
             out[name][:, s0:s1] = values[:, i].swapaxes(0, 1)
         out["mode"][:, s0:s1] = codes[:, 0].swapaxes(0, 1)
         out["status"][:, s0:s1] = codes[:, 1].swapaxes(0, 1)
-        out["converged"][:, s0:s1] = block(4).swapaxes(0, 1)
-        if self.pending[0][5] is not None:
-            for name in self.pending[0][5]:
-                out[name][:, s0:s1] = np.array(
-                    [p[5][name] for p in self.pending]
-                ).swapaxes(0, 1)
-        self.written, self.pending = s1, []
+        out["converged"][:, s0:s1] = pending("converged")
+        for name in self._kinematics:
+            out[name][:, s0:s1] = pending(name)
+        self.written, self._pending = s1, 0
 
     def finish(
         self, n_valid: np.ndarray, travel, heights, kinematics=None

@@ -851,6 +851,10 @@ IMPLEMENTATION = "numpy"
 _LOOKUP = lookup_numpy
 #: :func:`lookup_numpy`, compiled; None without numba.
 lookup_numba = None
+#: The compiled lookup loop itself, ``(g, s, *kernel, out, codes, flags) ->
+#: (n_left, n_bad)`` with ``out`` (m, F) point-major, for compiled callers
+#: (:func:`terramech.plugin._contact_kernel.fused_step`); None without numba.
+lookup_kernel = None
 
 numba = _lookup.numba  # the optional extra's module, or None
 
@@ -933,6 +937,8 @@ if numba is not None:
             codes[0, i] = cells[cell, 3]
             flags[0, i] = True
         return n_left, n_bad
+
+    lookup_kernel = _kernel
 
     def lookup_numba(g, s, *arrays):
         """:func:`lookup_numpy`, compiled: the fields come back point-major."""

@@ -293,3 +293,66 @@ def test_the_compiled_heights_are_the_heightfields(monkeypatch):
     np.testing.assert_allclose(h_fast, h_slow, rtol=0, atol=1e-15)
     np.testing.assert_array_equal(fast.off, slow.off)
     assert fast.off.any() and not fast.off.all()
+
+
+def _copies_on_two_grids():
+    """Four copies of the wheel: two heightfields, one copy off its grid."""
+    from terramech.plugin import CopiesTerrain
+    from terramech.vehicle.terrain import Sinusoidal, heightfield
+
+    model = mujoco.MjModel.from_xml_string(_wheel_xml(pitch=0.05))
+    near = heightfield(Sinusoidal(), x_range=(-2.0, 8.0), y_range=(-1.0, 1.0))
+    far = heightfield(Sinusoidal(amplitude=0.08, wavelength_x=3.0),
+                      x_range=(-2.0, 8.0), y_range=(-1.0, 1.0))  # fmt: skip
+    terrain = CopiesTerrain([near, near, far, far])
+    batch = mujoco.batch.Batch(model, 4, nthread=1, persistent=True)
+    qpos, qvel = batch.bind("qpos"), batch.bind("qvel")
+    qpos[:] = [[0.3, -0.04, 0.2], [1.1, -0.3, 0.0], [2.0, -0.02, 1.0], [9.0, -0.05, 0.0]]
+    qvel[:] = [[2.0, -0.1, 3.1], [0.4, 0.0, 0.0], [5.0, 0.2, 9.0], [1.0, 0.0, 2.0]]
+    batch.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
+    return model, terrain, batch
+
+
+@pytest.mark.parametrize("grade", [0.0, 0.12])
+def test_the_fused_step_is_the_step_in_parts(grade):
+    """One compiled call against the compiled parts and numpy, every output.
+
+    Copy 1's wheel is 0.3 m deep, past the slip table (a direct solve, then
+    its forces again), copy 3 is off its grid, copy 2 is not active.
+    """
+    model, terrain, batch = _copies_on_two_grids()
+    arrays = batch_arrays(batch)
+    active = np.array([True, True, False, True])
+    runs = {}
+    for kind in ("fused", "parts", "numpy"):
+        contact = SoilContact(model, [Wheel("wheel", "spin")], terrain=terrain,
+                              grade=grade, compiled=kind != "numpy")  # fmt: skip
+        assert contact._fused == (kind != "numpy")  # one table, heightfields
+        contact._fused = kind == "fused"  # "parts": the compiled loops one by one
+        arrays["xfrc_applied"][:] = 0.0
+        arrays["xfrc_applied"][:, model.body("wheel").id] = np.nan  # all written
+        step = contact.step(arrays, active)
+        runs[kind] = (step, arrays["xfrc_applied"].copy(), terrain.off.copy())
+        if kind == "fused":  # the case is what the docstring says
+            table = contact._slip_table()
+            _, _, answered, _, _ = table.lookup(step.gap, step.slip)
+            assert not answered[0, 1, 0] and answered[0, [0, 2], 0].all()
+    fused, xfrc, off = runs["fused"]
+    np.testing.assert_array_equal(off, [False, False, False, True])
+    assert not xfrc[2].any()  # the inactive copy feels nothing
+    for kind, tol in (("parts", 1e-13), ("numpy", 1e-12)):
+        # The same arithmetic: parts and fused run the same compiled loops
+        # (1e-13 leaves room for a compiler's reordering); numpy's
+        # logarithm and trigonometry are other libraries' (1e-12, as above).
+        step, xfrc_k, off_k = runs[kind]
+        np.testing.assert_allclose(xfrc, xfrc_k, rtol=tol, atol=1e-9)
+        np.testing.assert_array_equal(off, off_k)
+        for name in ("slip", "spin_rate", "ground_speed", "gap", "terrain_height",
+                     "weight", "direction", "longitudinal", "centre"):  # fmt: skip
+            np.testing.assert_allclose(getattr(fused, name), getattr(step, name),
+                                       rtol=tol, atol=1e-12, err_msg=name)  # fmt: skip
+        for name, value in fused.state.as_dict().items():
+            np.testing.assert_allclose(value, getattr(step.state, name), rtol=1e-9,
+                                       atol=1e-9, err_msg=name)  # fmt: skip
+        assert fused.sound == step.sound
+        np.testing.assert_array_equal(fused.failed(), step.failed())
