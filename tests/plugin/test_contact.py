@@ -307,7 +307,12 @@ def _copies_on_two_grids():
     terrain = CopiesTerrain([near, near, far, far])
     batch = mujoco.batch.Batch(model, 4, nthread=1, persistent=True)
     qpos, qvel = batch.bind("qpos"), batch.bind("qvel")
-    qpos[:] = [[0.3, -0.04, 0.2], [1.1, -0.3, 0.0], [2.0, -0.02, 1.0], [9.0, -0.05, 0.0]]
+    qpos[:] = [
+        [0.3, -0.04, 0.2],
+        [1.1, -0.3, 0.0],
+        [2.0, -0.02, 1.0],
+        [9.0, -0.05, 0.0],
+    ]
     qvel[:] = [[2.0, -0.1, 3.1], [0.4, 0.0, 0.0], [5.0, 0.2, 9.0], [1.0, 0.0, 2.0]]
     batch.forward(stage=mujoco.mjtStage.mjSTAGE_VEL)
     return model, terrain, batch
