@@ -1,7 +1,7 @@
 <!--
   The car that drives itself: the 7-DOF full car of mjcf/car.xml (Li & Sandu
   2007, docs/model.md §2) plus a longitudinal slide and four wheel spin
-  hinges with motors (docs/model.md §17): eleven DOF.
+  hinges with motors (docs/model.md §17): twelve DOF.
 
   Everything of car.xml is here unchanged (masses, springs, dampers, the
   corners, the visuals), by the same names, so that
