@@ -263,3 +263,20 @@ def test_the_facade_keeps_every_public_name():
     assert not missing, missing
     for name in PUBLIC_NAMES:
         assert getattr(terramech, name) is not None, name
+
+
+@pytest.mark.subprocess
+def test_a_single_runs_plots_load_no_study_code():
+    """``terramech run`` of one scenario: its plots do not load scipy.stats
+    (the study plots' densities, about 1 s), the renderer or the viewers."""
+    code = (
+        "import json, sys\n"
+        "import terramech.viz\n"
+        "from terramech.viz import plot_run\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m in ('scipy.stats',"
+        " 'terramech.viz.study_plots', 'terramech.viz.render',"
+        " 'terramech.viz.replay'))))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True,
+                          text=True, timeout=120, check=True)  # fmt: skip
+    assert json.loads(done.stdout) == []

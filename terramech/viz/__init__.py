@@ -10,23 +10,28 @@
   :mod:`~terramech.viz.render`: offscreen frames, GIFs and MP4s;
 - :mod:`~terramech.viz.replay`: MuJoCo's viewer, or its web viewer.
 
-Importing this package loads matplotlib (without choosing its backend) and,
-through the study layer, MuJoCo; an OpenGL backend loads only when a frame
-is rendered.
+Importing this package loads nothing heavy: each name loads its module on
+first use (a single run's plots do not pay for the study plots' scipy.stats,
+the renderer or the viewers). The figures load matplotlib (without choosing
+its backend); an OpenGL backend loads only when a frame is rendered.
 """
 
-from terramech.viz.plots import (
-    plot_chassis,
-    plot_comparison,
-    plot_demo,
-    plot_run,
-    plot_sweep,
-    plot_wheel,
-)
-from terramech.viz.recording import Recording, decimate, load_recording
-from terramech.viz.render import Renderer, render_file, render_frames
-from terramech.viz.replay import Replay
-from terramech.viz.study_plots import plot_bands, plot_modes, plot_pdfs, plot_study
+from terramech.lazy import lazy_exports
+
+_EXPORTS = {
+    "terramech.viz.plots": (
+        "plot_chassis", "plot_comparison", "plot_demo", "plot_run", "plot_sweep",
+        "plot_wheel",
+    ),
+    "terramech.viz.recording": ("Recording", "decimate", "load_recording"),
+    "terramech.viz.render": ("Renderer", "render_file", "render_frames"),
+    "terramech.viz.replay": ("Replay",),
+    "terramech.viz.study_plots": (
+        "plot_bands", "plot_modes", "plot_pdfs", "plot_study",
+    ),
+}  # fmt: skip
+
+__getattr__, __dir__ = lazy_exports("terramech.viz", _EXPORTS, globals())
 
 __all__ = [
     "Recording",
