@@ -475,6 +475,76 @@ def bench_drive(n: int, duration: float, repeats: int) -> dict[str, float]:
     }
 
 
+#: Many short runs whose nodes share one wheel table (the cargo varies, not
+#: the soil): the scheduler's share is measured against cheap nodes.
+_DASK_STUDY = """[run]
+speed = 20
+duration = {duration}
+[uncertainty]
+method = "montecarlo"
+samples = {samples}
+seed = 0
+output_interval = 0.01
+[[uncertainty.parameter]]
+name = "vehicle.cargo_mass"
+distribution = "uniform"
+low = 0.0
+high = 2000.0
+"""
+
+
+def bench_dask(nodes: int, duration: float, workers: int) -> dict[str, float]:
+    """A study of many nodes on a local dask cluster: what is not running nodes.
+
+    A Monte Carlo study of ``nodes`` short runs (uncertain cargo: one wheel
+    table for all) in chunks of the default size,
+    on a local cluster of ``workers`` single-threaded processes, with an
+    output folder (each worker saves its chunks there and sends back only
+    the path). ``dask_overhead_share`` is the share of the workers' time
+    not spent running chunks, ``1 - (summed chunk run time) / (wall x
+    workers)``, the cluster's start not counted: it holds the scheduler's
+    per-task cost, the chunk files, the tail where fewer chunks than
+    workers are left, and the parent's loading and statistics (which share
+    the machine's CPUs with the workers). ``dask_task_ms`` is the round
+    trip of an empty task on the same cluster, the scheduler's cost alone;
+    ``dask_task_share`` that cost times the tasks over the summed chunk run
+    time.
+    """
+    import tempfile
+
+    from terramech.scenario import parse_scenario
+    from terramech.study.executors import DaskExecutor
+    from terramech.study.runner import DEFAULT_CHUNK_SIZE, run_study
+
+    text = _DASK_STUDY.format(duration=duration, samples=nodes)
+    scenario = parse_scenario(text)
+    start = time.perf_counter()
+    with DaskExecutor(workers=workers) as ex, tempfile.TemporaryDirectory() as out:
+        started = time.perf_counter() - start
+        ex.client.submit(abs, 0, pure=False).result()  # warm
+        t0 = time.perf_counter()
+        empty = 200
+        for f in [ex.client.submit(abs, -k, pure=False) for k in range(empty)]:
+            f.result()
+        task = (time.perf_counter() - t0) / empty
+        t0 = time.perf_counter()
+        study = run_study(scenario, out, executor=ex)
+        wall = time.perf_counter() - t0
+    tasks = -(-(nodes + 1) // DEFAULT_CHUNK_SIZE)
+    compute = study.compute_time_s
+    return {
+        "dask_nodes": nodes,
+        "dask_workers": workers,
+        "dask_tasks": tasks,
+        "dask_cluster_start_s": started,
+        "dask_wall_s": wall,
+        "dask_compute_s": compute,
+        "dask_overhead_share": 1.0 - compute / (wall * workers),
+        "dask_task_ms": task * 1e3,
+        "dask_task_share": tasks * task / compute,
+    }
+
+
 def _show(figures: dict, key: str, note: str = "") -> None:
     print(f"   {key:<30} {figures[key]:12.4g}  {note}".rstrip())
 
@@ -561,6 +631,13 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     _show(figures, "drive_step_us_per_copy")
     _show(figures, "drive_over_prescribed_step", "(goal <= 1.5)")
     _show(figures, "drive_over_prescribed_step_median", "(each repeat's own)")
+
+    print("9. 10 000 nodes on a local dask cluster (chunks stream to files)")
+    figures.update(bench_dask(1000 if quick else 10_000, 0.05, os.cpu_count() or 1))
+    for key in ("dask_tasks", "dask_wall_s", "dask_compute_s", "dask_task_ms"):
+        _show(figures, key)
+    _show(figures, "dask_overhead_share", "(goal < 0.01, #13)")
+    _show(figures, "dask_task_share", "(the scheduler alone)")
 
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")

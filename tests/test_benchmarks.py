@@ -88,3 +88,17 @@ def test_the_drive_figure_is_the_ratio_of_its_parts():
     ratio = f["drive_step_us_per_copy"] / f["prescribed_step_us_per_copy"]
     assert f["drive_over_prescribed_step"] == pytest.approx(ratio)
     assert f["drive_over_prescribed_step_median"] == pytest.approx(ratio)
+
+
+@pytest.mark.subprocess
+def test_the_dask_figures_are_measured():
+    pytest.importorskip("dask.distributed")
+    f = run.bench_dask(130, 0.02, 1)  # 131 runs with the nominal: 3 chunks of 64
+    assert f["dask_tasks"] == 3 and f["dask_nodes"] == 130
+    assert 0.0 < f["dask_compute_s"]
+    assert f["dask_overhead_share"] == pytest.approx(
+        1.0 - f["dask_compute_s"] / (f["dask_wall_s"] * f["dask_workers"])
+    )
+    assert f["dask_task_share"] == pytest.approx(
+        f["dask_tasks"] * f["dask_task_ms"] / 1e3 / f["dask_compute_s"]
+    )

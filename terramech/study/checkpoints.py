@@ -32,6 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
+from terramech.errors import InputError
 from terramech.files import atomic_path, write_text
 
 __all__ = ["FORMAT_VERSION", "Checkpoints", "study_key"]
@@ -143,6 +144,25 @@ class Checkpoints:
             for j, node in enumerate(ids.tolist()):
                 done.setdefault(int(node), {k: v[j] for k, v in arrays.items()})
         return done
+
+    def load(self, path: str | os.PathLike) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """A chunk a worker saved: its node ids and arrays, checked as on resume.
+
+        Raises:
+            terramech.errors.InputError: (named ``executor``) where the file
+                cannot be used here: the workers did not write into this
+                folder (another machine's disk), or it is damaged.
+        """
+        try:
+            return self._load(Path(path))
+        except _ChunkError as why:
+            raise InputError(
+                "executor",
+                f"wrote a chunk this process cannot use: {path} ({why}). The "
+                "workers save each chunk into the output folder, so they must "
+                "see it at the same path (a shared filesystem); else run with "
+                "--executor processes. The chunks saved so far are kept.",
+            ) from None
 
     def _load(self, path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """A chunk's node ids and arrays, or :class:`_ChunkError` saying why not."""

@@ -64,6 +64,9 @@ class Executor:
 
     #: A short description for messages (``"in-process"``, ``"dask at ..."``).
     description = "executor"
+    #: Whether a job's result would cross a process boundary: a study then
+    #: has each chunk saved by its worker and only the file's path sent back.
+    ships_results = False
 
     def map(
         self, fn: Callable, jobs: Sequence, progress: Progress | None = None
@@ -146,6 +149,7 @@ class ProcessExecutor(Executor):
             )
         self.workers = workers
         self.description = f"{workers} local processes"
+        self.ships_results = True
         self._pool: ProcessPoolExecutor | None = None
 
     def map(self, fn, jobs, progress=None):  # noqa: D102
@@ -244,17 +248,45 @@ class DaskExecutor(Executor):
                 ) from None
             self.description = f"the dask scheduler at {address}"
 
+    #: Tasks held by the scheduler at once, per worker thread: enough to
+    #: keep every worker busy, few enough that a study of 10^5 chunks does
+    #: not slow the scheduler down (it does with that many in flight).
+    IN_FLIGHT_PER_THREAD = 4
+
+    ships_results = True
+
     def map(self, fn, jobs, progress=None):  # noqa: D102
         from dask.distributed import as_completed as dask_completed
 
         del progress
-        futures = [self.client.submit(fn, job, pure=False) for job in jobs]
-        index = {f.key: i for i, f in enumerate(futures)}
+        threads = sum(self.client.nthreads().values()) or 1
+        limit = max(8, self.IN_FLIGHT_PER_THREAD * threads)
+        queue = iter(enumerate(jobs))
+        index: dict = {}  # future key -> job index, for the tasks in flight
+        futures: dict = {}
+
+        def submit() -> object | None:
+            nxt = next(queue, None)
+            if nxt is None:
+                return None
+            future = self.client.submit(fn, nxt[1], pure=False)
+            index[future.key], futures[future.key] = nxt[0], future
+            return future
+
+        first = [f for f in (submit() for _ in range(limit)) if f is not None]
+        # with_results: each result is fetched as its task ends, not by one
+        # blocking round trip per result from this thread.
+        done = dask_completed(first, with_results=True)
         try:
-            for future in dask_completed(futures):
-                yield index[future.key], future.result()
+            for future, result in done:
+                more = submit()  # the next task before this result is handled
+                if more is not None:
+                    done.add(more)
+                i = index.pop(future.key)
+                futures.pop(future.key)
+                yield i, result
         finally:
-            self.client.cancel(futures)
+            self.client.cancel(list(futures.values()))
 
     def close(self) -> None:  # noqa: D102
         if self.client is not None:

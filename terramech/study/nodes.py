@@ -26,7 +26,9 @@ from terramech.vehicle.terrain import Heightfield, Stochastic, karhunen_loeve, s
 
 __all__ = [
     "NOMINAL_ID",
+    "ChunkFile",
     "ChunkJob",
+    "ChunkReceipt",
     "every_of",
     "node_copies",
     "run_chunk",
@@ -169,6 +171,8 @@ class ChunkJob:
         values: the nodes' ``{key path: value}``.
         every: steps between recorded samples.
         threads: MuJoCo's batch threads in the worker.
+        save_to: where the worker saves the chunk's arrays (and returns a
+            :class:`ChunkReceipt`), or None to return them.
     """
 
     scenario: Scenario
@@ -176,10 +180,46 @@ class ChunkJob:
     values: list[dict]
     every: int
     threads: int = 1
+    save_to: ChunkFile | None = None
 
 
-def run_chunk(job: ChunkJob, progress=None) -> dict[str, np.ndarray]:
-    """Run one chunk (the function executors call); adds ``wall_time_s``."""
+@dataclass(frozen=True, eq=False)
+class ChunkFile:
+    """Where a worker saves its chunk (as ``Checkpoints.save`` does).
+
+    Attributes:
+        folder: the study's checkpoint folder, as the workers see it.
+        key: the study's key.
+        node_ids: the ids the chunk is stored by, (m,).
+    """
+
+    folder: str
+    key: str
+    node_ids: np.ndarray
+
+
+@dataclass(frozen=True)
+class ChunkReceipt:
+    """What a worker sends back for a chunk it saved: the file, not the arrays.
+
+    Attributes:
+        path: the checkpoint file.
+        wall_time_s: the chunk's run time [s].
+    """
+
+    path: str
+    wall_time_s: float
+
+
+def run_chunk(job: ChunkJob, progress=None) -> dict[str, np.ndarray] | ChunkReceipt:
+    """Run one chunk (the function executors call); adds ``wall_time_s``.
+
+    Returns:
+        The chunk's arrays, or, for a job with ``save_to``, the receipt of
+        the checkpoint file the arrays were saved in (where the executor
+        runs the chunk in another process: its results stream to a file,
+        not back through the executor).
+    """
     start = time.perf_counter()
     arrays = run_nodes(
         job.scenario, job.values, every=job.every, progress=progress,
@@ -187,4 +227,10 @@ def run_chunk(job: ChunkJob, progress=None) -> dict[str, np.ndarray]:
     )  # fmt: skip
     m = len(job.values)
     arrays["wall_time_s"] = np.full(m, (time.perf_counter() - start) / m)
-    return arrays
+    if job.save_to is None:
+        return arrays
+    from terramech.study.checkpoints import Checkpoints
+
+    f = job.save_to
+    path = Checkpoints(f.folder, f.key, 0).save(f.node_ids, arrays)
+    return ChunkReceipt(str(path), float(arrays["wall_time_s"].sum()))

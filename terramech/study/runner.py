@@ -33,7 +33,14 @@ from terramech.scenario.uncertainty import Nodes, Uncertainty
 from terramech.study.checkpoints import Checkpoints, study_key
 from terramech.study.executors import Executor, make_executor
 from terramech.study.moments import moments, rms, sample_quantiles
-from terramech.study.nodes import NOMINAL_ID, ChunkJob, every_of, run_chunk
+from terramech.study.nodes import (
+    NOMINAL_ID,
+    ChunkFile,
+    ChunkJob,
+    ChunkReceipt,
+    every_of,
+    run_chunk,
+)
 from terramech.study.refine import Refinement, refine
 from terramech.vehicle.run import run_heightfield
 from terramech.vehicle.terrain import Stochastic
@@ -408,6 +415,18 @@ class _NodeRunner:
                 groups[0] = [NOMINAL_ID, *groups[0]]
             else:
                 groups = [[NOMINAL_ID]]
+        # Where the chunks run in other processes, each saves its own
+        # checkpoint and sends back only its path: the results stream to
+        # per-chunk files, not through the executor.
+        stream = checkpoints is not None and self.ex.ships_results
+
+        def save_to(g: list[int]) -> ChunkFile | None:
+            if not stream:
+                return None
+            ids = np.array(g)
+            local = np.where(ids >= 0, ids - first, ids)  # the batch's own ids
+            return ChunkFile(str(checkpoints.folder), checkpoints.key, local)
+
         jobs = [
             ChunkJob(
                 scenario=scenario,
@@ -415,6 +434,7 @@ class _NodeRunner:
                 values=[{} if i == NOMINAL_ID else values[i] for i in g],
                 every=self.every,
                 threads=self.threads,
+                save_to=save_to(g),
             )
             for g in groups
         ]
@@ -428,7 +448,9 @@ class _NodeRunner:
         try:
             for index, arrays in self.ex.map(run_chunk, jobs, progress):
                 ids = jobs[index].node_ids
-                if checkpoints is not None:  # stored by the batch's own ids
+                if isinstance(arrays, ChunkReceipt):  # saved by the worker
+                    _, arrays = checkpoints.load(arrays.path)
+                elif checkpoints is not None:  # stored by the batch's own ids
                     local = np.where(ids >= 0, ids - first, ids)
                     checkpoints.save(local, arrays)
                 for j, node in enumerate(ids.tolist()):

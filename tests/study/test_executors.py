@@ -103,6 +103,81 @@ def test_local_processes_equal_in_process(scenario, in_process):
     _assert_same(result, in_process)
 
 
+@pytest.mark.subprocess
+def test_worker_processes_stream_their_chunks_to_files(
+    tmp_path, scenario, in_process, monkeypatch
+):
+    """With an output folder, each worker saves its chunk; only paths come back."""
+    saved_here = []
+    original = Checkpoints.save
+
+    def spy(self, node_ids, arrays):  # the parent's saves (the workers spawn)
+        saved_here.append(node_ids)
+        return original(self, node_ids, arrays)
+
+    monkeypatch.setattr(Checkpoints, "save", spy)
+    with ProcessExecutor(2) as executor:
+        result = run_study(scenario, executor=executor, chunk_size=2, out=tmp_path)
+    _assert_same(result, in_process)
+    assert saved_here == []  # every chunk was saved by its worker
+    files = sorted((tmp_path / "checkpoints").glob("chunk-*.npz"))
+    assert len(files) == 2  # 3 nodes, 2 per chunk, the nominal run in the first
+    # A rerun resumes from the workers' files: nothing runs again.
+    again = run_study(scenario, chunk_size=2, out=tmp_path)
+    _assert_same(again, in_process)
+    assert again.nodes_resumed == 3
+
+
+@pytest.mark.subprocess
+def test_dask_streams_chunks_and_bounds_the_tasks_in_flight(
+    tmp_path, scenario, in_process, monkeypatch
+):
+    """At most max(8, 4 per worker thread) tasks in flight; files, not arrays."""
+    pytest.importorskip("dask.distributed")
+    with DaskExecutor(workers=1, processes=False) as executor:
+        count = {"submitted": 0, "handed": 0, "peak": 0}
+        submit = executor.client.submit
+
+        def counting(fn, job, **kw):
+            count["submitted"] += 1
+            ahead = count["submitted"] - count["handed"]
+            count["peak"] = max(count["peak"], ahead)
+            return submit(fn, job, **kw)
+
+        monkeypatch.setattr(executor.client, "submit", counting)
+        jobs = list(range(-20, 20))
+        got = {}
+        for i, value in executor.map(abs, jobs):
+            got[i] = value
+            count["handed"] += 1
+        assert got == {i: abs(j) for i, j in enumerate(jobs)}
+        # 8 in flight, and the one finished but not yet handed over.
+        assert count["peak"] == 9 and count["submitted"] == len(jobs)
+        result = run_study(scenario, executor=executor, chunk_size=1, out=tmp_path)
+    _assert_same(result, in_process)
+    # 3 nodes, one per chunk, the nominal run joining the first: 3 files.
+    assert len(list((tmp_path / "checkpoints").glob("chunk-*.npz"))) == 3
+
+
+@pytest.mark.subprocess
+def test_a_failing_dask_task_raises_its_error():
+    pytest.importorskip("dask.distributed")
+    import math
+
+    with (
+        DaskExecutor(workers=1, processes=False) as executor,
+        pytest.raises(ValueError, match="math domain error"),
+    ):
+        list(executor.map(math.sqrt, [4.0, -1.0, 9.0]))
+
+
+def test_a_chunk_file_the_parent_cannot_read_is_named(tmp_path):
+    checkpoints = Checkpoints(tmp_path, "k" * 32, 4, 11)
+    with pytest.raises(ValueError, match="shared filesystem") as info:
+        checkpoints.load(tmp_path / "chunk-000000-n2.npz")
+    assert info.value.parameter == "executor"
+
+
 def test_mujoco_threads_give_the_same_study(scenario, in_process):
     """MuJoCo's batch threads step the copies; the numbers do not change."""
     _assert_same(run_study(scenario, chunk_size=2, threads=2), in_process)
