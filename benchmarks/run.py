@@ -43,6 +43,18 @@ hold, absolute times drift. The figures, under stable keys in the JSON:
    slips change every step) against the prescribed car, 64 copies in lock
    step, per copy-step (marginal); goal <= 1.5 (issue #12).
 
+9. ``dask_overhead_share`` and ``dask_task_share``: a study of 10 000 short
+   runs on a local dask cluster, each chunk streamed to its file: all that
+   is not running chunks, and the scheduler's per-task cost, as shares of
+   the work (goal < 0.01, issue #13).
+10. ``coupled_over_floor``: 64 copies in lock step, 5 s runs, setup counted
+    (``simulate_copies``), against MuJoCo's own batch step of the same
+    copies in C for the whole run (``nstep``, no Python per step): where
+    the coupling stands against MuJoCo's floor (goal <= 1.3, issue #13,
+    once the coupling runs inside MuJoCo's threads); and
+    ``coupled_thread_speedup``, the same coupled runs on 2 MuJoCo threads
+    against 1 (goal >= 1.7).
+
 The machine's description is under ``machine``.
 """
 
@@ -51,6 +63,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import platform
 import statistics
@@ -545,6 +558,44 @@ def bench_dask(nodes: int, duration: float, workers: int) -> dict[str, float]:
     }
 
 
+def bench_floor(n: int, duration: float, repeats: int) -> dict[str, float]:
+    """Figure 10: the coupled runs against MuJoCo's own batch step in C.
+
+    Each figure is the best of ``repeats`` (other work on a shared machine
+    only adds time). The floor steps the same batch of copies (the heavy
+    car on its heightfield) for the whole run in one ``Batch.step(nstep=)``
+    call: MuJoCo alone, no Python per step, no soil.
+    """
+    run = Run(speed=20.0, duration=duration)
+    copies = _copies(n, run)
+    simulate_copies(copies)  # the table and the kernels, outside the timing
+    model = load_model(HEAVY, copies[0].heightfield)
+    model.opt.timestep = run.timestep
+    threads = min(2, os.cpu_count() or 1)
+    best: dict[str, float] = {}
+
+    def time_it(name: str, func) -> None:
+        start = time.perf_counter()
+        func()
+        t = time.perf_counter() - start
+        best[name] = min(best.get(name, math.inf), t)
+
+    for _ in range(repeats):
+        batch = mujoco.batch.Batch(model, n, nthread=1, persistent=True)
+        batch.forward()
+        time_it("floor", lambda b=batch: b.step(nstep=run.n_steps))
+        time_it("coupled", lambda: simulate_copies(copies))
+        time_it("threads", lambda: simulate_copies(copies, nthread=threads))
+    steps = run.n_steps * n
+    return {
+        "floor_us_per_copy_step": best["floor"] / steps * 1e6,
+        "floor_coupled_us_per_copy_step": best["coupled"] / steps * 1e6,
+        "coupled_over_floor": best["coupled"] / best["floor"],
+        "coupled_threads": threads,
+        "coupled_thread_speedup": best["coupled"] / best["threads"],
+    }
+
+
 def _show(figures: dict, key: str, note: str = "") -> None:
     print(f"   {key:<30} {figures[key]:12.4g}  {note}".rstrip())
 
@@ -638,6 +689,13 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
         _show(figures, key)
     _show(figures, "dask_overhead_share", "(goal < 0.01, #13)")
     _show(figures, "dask_task_share", "(the scheduler alone)")
+
+    print("10. the coupled runs against MuJoCo's own floor (64 copies, 5 s runs)")
+    figures.update(bench_floor(64, 1.0 if quick else 5.0, 1 if quick else 3))
+    for key in ("floor_us_per_copy_step", "floor_coupled_us_per_copy_step"):
+        _show(figures, key)
+    _show(figures, "coupled_over_floor", "(goal <= 1.3, #13)")
+    _show(figures, "coupled_thread_speedup", "(goal >= 1.7, #13)")
 
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")

@@ -102,3 +102,11 @@ def test_the_dask_figures_are_measured():
     assert f["dask_task_share"] == pytest.approx(
         f["dask_tasks"] * f["dask_task_ms"] / 1e3 / f["dask_compute_s"]
     )
+
+
+def test_the_floor_figures_are_their_parts():
+    f = run.bench_floor(8, 0.1, 1)
+    assert f["coupled_over_floor"] == pytest.approx(
+        f["floor_coupled_us_per_copy_step"] / f["floor_us_per_copy_step"]
+    )
+    assert f["coupled_threads"] in (1, 2) and f["coupled_thread_speedup"] > 0
