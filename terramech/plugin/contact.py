@@ -307,7 +307,8 @@ class SoilContact:
                 "install 'terramech[fast]', or leave compiled at None.",
             )
         self._compiled = bool(compiled)
-        self._scratch = None
+        self._scratch = None  # the compiled loops' per-size arrays
+        self._fixed = None  # the fused step's per-size and fixed arguments
         self._table = None if method == "direct" else _uniform(
             self.tire, self._soil, self._regions, self.tire_stiffness
         )  # fmt: skip
@@ -491,7 +492,7 @@ class SoilContact:
         xipos = arrays["xipos"]
         n, W = xipos.shape[0], len(self.wheels)
         table = self._slip_table()
-        if self._scratch is None or self._scratch[0].shape[0] != n:
+        if self._fixed is None or self._fixed[0].shape[0] != n:
             radius = np.ascontiguousarray(np.broadcast_to(self.radius, (n, W)))
             slip0 = np.asarray(self.tire.slip, dtype=float)
             prescribed = np.ascontiguousarray(np.broadcast_to(slip0, (n, W)))
@@ -516,8 +517,8 @@ class SoilContact:
             fixed = (self.bodies, self.spin_joints, self.roots, self.normal, radius,
                      self.speed_floor, prescribed, *grids, grid_of, grade_add,
                      level, self._cos, *table.kernel, *scratch)  # fmt: skip
-            self._scratch = (radius, np.ones(n, dtype=bool), fixed)
-        every, fixed = self._scratch[1:]
+            self._fixed = (radius, np.ones(n, dtype=bool), fixed)
+        every, fixed = self._fixed[1:]
         axle, forward = fixed[-5], fixed[-4]
         # Fresh each step: a recording keeps them.
         centre = np.empty((n, W, 3))
