@@ -683,15 +683,17 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     _show(figures, "drive_over_prescribed_step", "(goal <= 1.5)")
     _show(figures, "drive_over_prescribed_step_median", "(each repeat's own)")
 
-    print("9. 10 000 nodes on a local dask cluster (chunks stream to files)")
-    figures.update(bench_dask(1000 if quick else 10_000, 0.05, os.cpu_count() or 1))
+    nodes = 1000 if quick else 10_000
+    print(f"9. {nodes} nodes on a local dask cluster (chunks stream to files)")
+    figures.update(bench_dask(nodes, 0.05, os.cpu_count() or 1))
     for key in ("dask_tasks", "dask_wall_s", "dask_compute_s", "dask_task_ms"):
         _show(figures, key)
     _show(figures, "dask_overhead_share", "(goal < 0.01, #13)")
     _show(figures, "dask_task_share", "(the scheduler alone)")
 
-    print("10. the coupled runs against MuJoCo's own floor (64 copies, 5 s runs)")
-    figures.update(bench_floor(64, 1.0 if quick else 5.0, 1 if quick else 3))
+    seconds = 1.0 if quick else 5.0
+    print(f"10. coupled runs against MuJoCo's floor (64 copies, {seconds:g} s runs)")
+    figures.update(bench_floor(64, seconds, 1 if quick else 3))
     for key in ("floor_us_per_copy_step", "floor_coupled_us_per_copy_step"):
         _show(figures, key)
     _show(figures, "coupled_over_floor", "(goal <= 1.3, #13)")
