@@ -9,12 +9,21 @@ and ``browser`` (the web viewer in headless Chromium; also ``gl``).
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 
 import pytest
+
+# The wheel tables' disk cache (terramech.wheel.disk_cache): a fresh folder
+# for each test session, so that the tests neither read a developer's
+# tables nor leave files among them; subprocesses inherit it.
+os.environ["TERRAMECH_CACHE"] = tempfile.mkdtemp(prefix="terramech-tables-")
+atexit.register(shutil.rmtree, os.environ["TERRAMECH_CACHE"], ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

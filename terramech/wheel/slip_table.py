@@ -79,6 +79,7 @@ from numpy.typing import ArrayLike
 from terramech.errors import InputError, check_range
 from terramech.fields import outputs, params
 from terramech.wheel import lookup as _lookup
+from terramech.wheel.disk_cache import stored
 from terramech.wheel.soil import Soil
 from terramech.wheel.solve import DEFAULT_RTOL, check_gap, solve_gap
 from terramech.wheel.state import (
@@ -478,6 +479,7 @@ class SlipTable:
     ) -> SlipTable:
         """:meth:`build`, remembered by parameter values (the last 8 tables).
 
+        Also kept on disk for the next process (:mod:`terramech.wheel.disk_cache`).
         The tire's slip is not part of the key: it is not used. ``options``
         are :meth:`build`'s other keywords.
         """
@@ -490,11 +492,12 @@ class SlipTable:
             None if slips is None else np.asarray(slips, float).tobytes(),
             tuple(sorted(options.items())),
         )
-        return remembered(
-            _CACHE, key,
-            lambda: cls.build(tire, soil, tire_stiffness, rtol=rtol, slips=slips,
-                              **options),
-        )  # fmt: skip
+
+        def build():
+            return cls.build(tire, soil, tire_stiffness, rtol=rtol, slips=slips,
+                             **options)  # fmt: skip
+
+        return remembered(_CACHE, key, lambda: stored("slip", key, build, cls))
 
     # ------------------------------------------------------------------
     # Looking up

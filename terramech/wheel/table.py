@@ -34,6 +34,7 @@ from numpy.typing import ArrayLike
 from terramech.errors import InputError, check_range
 from terramech.fields import outputs, params
 from terramech.wheel import lookup as _lookup
+from terramech.wheel.disk_cache import stored
 from terramech.wheel.lookup import Cells, in_cells
 from terramech.wheel.soil import Soil
 from terramech.wheel.solve import DEFAULT_RTOL, check_gap, solve_gap
@@ -403,7 +404,9 @@ class WheelTable:
         """:meth:`build`, remembered for the same parameter values.
 
         Many objects describing one soil and tire (one per model copy, say)
-        then share one table. The cache holds the last few tables.
+        then share one table. The cache holds the last few tables; a table
+        of one parameter set is also kept on disk for the next process
+        (:mod:`terramech.wheel.disk_cache`).
         """
         k1 = np.asarray(tire_stiffness, dtype=float)
         shapes = [np.shape(getattr(tire, n)) for n in _TIRE]
@@ -422,6 +425,8 @@ class WheelTable:
         def build():
             return cls.build(tire, soil, k1, max_gap=max_gap, points=points, rtol=rtol)
 
+        if shape == ():  # one parameter set (a run's): kept on disk as well
+            return remembered(_CACHE, key, lambda: stored("wheel", key, build, cls))
         return remembered(_CACHE, key, build)
 
     @property
