@@ -4,8 +4,8 @@ A table (:class:`~terramech.wheel.table.WheelTable`, 0.1-0.2 s to build;
 :class:`~terramech.wheel.slip_table.SlipTable`, about 0.7 s) depends only on
 its parameters and on the code that builds it. :func:`stored` keeps each
 table in a file named by a hash of both: the parameters' key, the source of
-every module of :mod:`terramech.wheel` (any change to the physics or the
-tables makes new names) and the numpy version. A command that starts a run
+every module of :mod:`terramech.wheel` and of :mod:`terramech.fields` (any
+change to the physics or the tables makes new names) and the numpy version. A command that starts a run
 then loads its table in milliseconds; so does every worker process of a
 study.
 
@@ -65,9 +65,11 @@ def cache_folder() -> Path | None:
 
 @cache
 def code_version() -> str:
-    """A hash of every :mod:`terramech.wheel` module's source and numpy's version."""
+    """A hash of the wheel modules' source (and ``fields.py``) and numpy's version."""
     h = hashlib.sha256(f"v{FORMAT_VERSION} numpy {np.__version__}\n".encode())
-    for path in sorted(Path(__file__).parent.glob("*.py")):
+    here = Path(__file__).parent
+    # The wheel package, and the fields module its states' layout comes from.
+    for path in [*sorted(here.glob("*.py")), here.parent / "fields.py"]:
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
