@@ -5,9 +5,9 @@ A table (:class:`~terramech.wheel.table.WheelTable`, 0.1-0.2 s to build;
 its parameters and on the code that builds it. :func:`stored` keeps each
 table in a file named by a hash of both: the parameters' key, the source of
 every module of :mod:`terramech.wheel` and of :mod:`terramech.fields` (any
-change to the physics or the tables makes new names) and the numpy version. A command that starts a run
-then loads its table in milliseconds; so does every worker process of a
-study.
+change to the physics or the tables makes new names) and the numpy
+version. A command that starts a run then loads its table in
+milliseconds; so does every worker process of a study.
 
 The folder is ``$TERRAMECH_CACHE`` if set (``off`` or ``0``: no files at
 all), else ``$XDG_CACHE_HOME/terramech/tables``, else
