@@ -183,8 +183,8 @@ if lookup.numba is not None:
 
         The arguments: MuJoCo's arrays and ``active`` as :func:`frames`
         takes them; the outputs that the step returns, fresh each call
-        (``centre`` (n, W, 3); ``planar`` (8, n, W): spin, speed, slip,
-        direction, weight, h, gap and the longitudinal force; ``flags2``
+        (``centre`` (n, W, 3); ``planar`` (8, n, W): slip, spin, h, speed,
+        direction, weight, gap and the longitudinal force; ``flags2``
         (2, n): finite, keep; ``values`` (n, W, F) point-major; ``codes``,
         ``flags`` (2, n, W) as the lookup's); then what does not change
         from step to step: the wheels and the tires as :func:`frames` takes
@@ -197,8 +197,9 @@ if lookup.numba is not None:
         their forces must be written again once they are solved;
         ``n_bad`` as the lookup's; ``n_nonfinite`` copies are not finite.
         """
-        spin, speed, slip, direction = planar[0], planar[1], planar[2], planar[3]
-        weight, h, gap, longitudinal = planar[4], planar[5], planar[6], planar[7]
+        slip, spin, h, speed = planar[0], planar[1], planar[2], planar[3]
+        direction, weight = planar[4], planar[5]
+        gap, longitudinal = planar[6], planar[7]
         finite, keep = flags2[0], flags2[1]
         frames(xipos, xmat, xaxis, cvel, subtree_com, bodies, joints, roots,
                normal, radius, speed_floor, prescribed, active, centre, axle,

@@ -69,6 +69,7 @@ from terramech.wheel.tire import Tire
 
 __all__ = [
     "ARRAYS",
+    "WHEEL_KINEMATICS",
     "ContactStep",
     "SoilContact",
     "Wheel",
@@ -78,6 +79,9 @@ __all__ = [
 
 #: The ``MjData`` arrays a step reads and writes, by name.
 ARRAYS = ("xipos", "xmat", "xaxis", "cvel", "subtree_com", "xfrc_applied")
+
+#: The rows of :attr:`ContactStep.wheel_kinematics`, by the step's names.
+WHEEL_KINEMATICS = ("slip", "spin_rate", "terrain_height")
 
 
 @dataclass(frozen=True)
@@ -127,6 +131,9 @@ class ContactStep:
         centre: the wheel centres [m], (n, W, 3).
         longitudinal: the force applied along the forward direction [N],
             ``direction weight Fd``, (n, W).
+        wheel_kinematics: slip, spin_rate and terrain_height stacked,
+            (3, n, W) (:data:`WHEEL_KINEMATICS`): what a recording keeps of
+            them, in one array.
         finite: (n,) whether each copy's state was finite.
         sound: every copy finite and every wheel converged.
         packed: the states packed (:func:`~terramech.wheel.state.pack_state`)
@@ -422,6 +429,10 @@ class SoilContact:
         else:  # packed: (values, codes, converged)
             converged, load = self._packed[2], self._packed[0][0]
         bad = ~np.asarray(converged) | ~np.isfinite(load)
+        if "wheel_kinematics" not in values:
+            values["wheel_kinematics"] = np.stack(
+                [values[name] for name in WHEEL_KINEMATICS]
+            )
         if active is not None:
             bad &= np.asarray(active, dtype=bool)[:, None]
         sound = bool(finite.all()) and not bad.any()
@@ -535,7 +546,7 @@ class SoilContact:
             flags, *fixed,
         )  # fmt: skip
         values = out.transpose(2, 0, 1)  # (F, n, W)
-        spin, v, slip, direction, weight, h, gap, longitudinal = planar
+        slip, spin, h, v, direction, weight, gap, longitudinal = planar
         finite, keep = flags2
         if n_bad:  # never from finite kinematics: name what is wrong
             check_gap(gap)
@@ -554,6 +565,7 @@ class SoilContact:
             "slip": slip, "direction": direction, "weight": weight,
             "spin_rate": spin, "ground_speed": v, "gap": gap, "terrain_height": h,
             "centre": centre, "longitudinal": longitudinal, "finite": finite,
+            "wheel_kinematics": planar[:3],  # slip, spin_rate, terrain_height
         }  # fmt: skip
         if n_left:
             return self._result(active, **step)

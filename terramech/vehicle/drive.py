@@ -33,7 +33,12 @@ import mujoco
 import numpy as np
 
 from terramech.errors import InputError
-from terramech.plugin.contact import SoilContact, Wheel, data_arrays
+from terramech.plugin.contact import (
+    WHEEL_KINEMATICS,
+    SoilContact,
+    Wheel,
+    data_arrays,
+)
 from terramech.plugin.terrain import CopiesTerrain
 from terramech.vehicle.mobility import OFF_TERRAIN
 from terramech.vehicle.model import CarModel, load_model, set_rest
@@ -209,9 +214,7 @@ def sample_kinematics(qpos, qvel, drive: DriveModel, step) -> dict[str, np.ndarr
     return {
         "travel": qpos[:, drive.travel_qpos],
         "speed": qvel[:, drive.travel_dof],
-        "slip": step.slip,
-        "spin_rate": step.spin_rate,
-        "terrain_height": step.terrain_height,
+        WHEEL_KINEMATICS: step.wheel_kinematics,  # slip, spin rate, heights
     }
 
 

@@ -86,7 +86,8 @@ class Recorder:
                 and ``converged``).
             kinematics: a car that drives itself: its ``travel`` and
                 ``speed`` (n,), ``slip``, ``spin_rate`` and
-                ``terrain_height`` (n, 4) by name;
+                ``terrain_height`` (n, 4) by name, or several stacked
+                under a tuple of their names ((k, n, 4): one copy, not k);
                 None for a prescribed car (they are known before the run:
                 :meth:`finish` takes them).
 
@@ -135,7 +136,12 @@ class Recorder:
         out["status"][:, s0:s1] = codes[:, 1].swapaxes(0, 1)
         out["converged"][:, s0:s1] = pending("converged")
         for name in self._kinematics:
-            out[name][:, s0:s1] = pending(name)
+            if isinstance(name, tuple):  # stacked: (b, k, n, ...)
+                stacked = block[name][:b]
+                for k, row in enumerate(name):
+                    out[row][:, s0:s1] = stacked[:, k].swapaxes(0, 1)
+            else:
+                out[name][:, s0:s1] = pending(name)
         self.written, self._pending = s1, 0
 
     def finish(
