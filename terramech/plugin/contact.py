@@ -175,6 +175,30 @@ class ContactStep:
         )
 
 
+class _PlanarStep(ContactStep):
+    """A fused step's :class:`ContactStep`, its (n, W) outputs rows of one array.
+
+    Each output is made a view of its row only when read: a step is made
+    every time step, and most of its outputs are never read.
+    """
+
+    def __init__(self, planar, flags2, centre, packed):
+        self.planar, self.flags2, self.centre, self.packed = (
+            planar, flags2, centre, packed,
+        )  # fmt: skip
+
+    slip = property(lambda self: self.planar[0])
+    spin_rate = property(lambda self: self.planar[1])
+    terrain_height = property(lambda self: self.planar[2])
+    ground_speed = property(lambda self: self.planar[3])
+    direction = property(lambda self: self.planar[4])
+    weight = property(lambda self: self.planar[5])
+    gap = property(lambda self: self.planar[6])
+    longitudinal = property(lambda self: self.planar[7])
+    finite = property(lambda self: self.flags2[0])
+    wheel_kinematics = property(lambda self: self.planar[:3])
+
+
 def data_arrays(data: mujoco.MjData) -> dict[str, np.ndarray]:
     """One ``MjData``'s arrays of :data:`ARRAYS` as (1, ...) views."""
     return {name: getattr(data, name)[None] for name in ARRAYS}
@@ -546,32 +570,29 @@ class SoilContact:
             flags, *fixed,
         )  # fmt: skip
         values = out.transpose(2, 0, 1)  # (F, n, W)
+        if not (n_bad or n_left):  # every wheel answered (or airborne)
+            self._packed = self._warm = (values, codes, flags[1])
+            step = _PlanarStep(planar, flags2, centre, self._packed)
+            step.sound, step.n = n_nonfinite == 0, n
+            return step
         slip, spin, h, v, direction, weight, gap, longitudinal = planar
         finite, keep = flags2
         if n_bad:  # never from finite kinematics: name what is wrong
             check_gap(gap)
             check_range("slip", slip, -1.0, 1.0)
-        if n_left:
-            table.complete(gap, slip, values, codes, flags,
-                           self._warm_state(gap.shape))  # fmt: skip
-            _contact_kernel.write_forces(
-                xfrc, self.bodies, self.spin_joints, self.normal, forward, axle,
-                values[_contact_kernel.LOAD], values[_contact_kernel.PULL],
-                values[_contact_kernel.TORQUE], direction, weight, keep,
-                longitudinal,
-            )  # fmt: skip
+        # The last step's states start the root finds (set only after them).
+        table.complete(gap, slip, values, codes, flags, self._warm_state(gap.shape))
+        _contact_kernel.write_forces(
+            xfrc, self.bodies, self.spin_joints, self.normal, forward, axle,
+            values[_contact_kernel.LOAD], values[_contact_kernel.PULL],
+            values[_contact_kernel.TORQUE], direction, weight, keep, longitudinal,
+        )  # fmt: skip
         self._packed = self._warm = (values, codes, flags[1])
-        step = {
-            "slip": slip, "direction": direction, "weight": weight,
-            "spin_rate": spin, "ground_speed": v, "gap": gap, "terrain_height": h,
-            "centre": centre, "longitudinal": longitudinal, "finite": finite,
-            "wheel_kinematics": planar[:3],  # slip, spin_rate, terrain_height
-        }  # fmt: skip
-        if n_left:
-            return self._result(active, **step)
-        # Every wheel answered by the table (converged, finite) or airborne.
-        step.update(sound=n_nonfinite == 0, n=n, packed=self._packed)
-        return ContactStep(**step)
+        return self._result(
+            active, slip=slip, direction=direction, weight=weight, spin_rate=spin,
+            ground_speed=v, gap=gap, terrain_height=h, centre=centre,
+            longitudinal=longitudinal, finite=finite, wheel_kinematics=planar[:3],
+        )  # fmt: skip
 
     def _slip_table(self):
         """The slip table of the one tire, soil and k1 (built on first use)."""
