@@ -677,7 +677,7 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     _show(figures, "direct_fallback_share", "(goal < 0.01)")
 
     print("8. the car that drives itself against the prescribed car (64 copies)")
-    figures.update(bench_drive(64, 0.2 if quick else 1.0, 1 if quick else 9))
+    figures.update(bench_drive(64, 0.2 if quick else 1.0, 3 if quick else 9))
     _show(figures, "prescribed_step_us_per_copy")
     _show(figures, "drive_step_us_per_copy")
     _show(figures, "drive_over_prescribed_step", "(goal <= 1.5)")

@@ -53,13 +53,18 @@ MAX_FILES = 32
 
 
 def cache_folder() -> Path | None:
-    """Where tables are kept, or None when ``TERRAMECH_CACHE`` switches it off."""
+    """Where tables are kept; None: ``TERRAMECH_CACHE`` is off, or no home."""
     value = os.environ.get("TERRAMECH_CACHE")
     if value is not None:
         if value.strip().lower() in ("", "0", "off", "no", "false"):
             return None
         return Path(value).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    base = os.environ.get("XDG_CACHE_HOME")
+    if not base:
+        try:
+            base = Path.home() / ".cache"
+        except (RuntimeError, KeyError):  # no home directory: no files
+            return None
     return Path(base) / "terramech" / "tables"
 
 

@@ -87,3 +87,18 @@ def test_tables_of_several_parameter_sets_stay_in_memory(folder):
     soils = Soil.michigan_sandy_loam(np.array([10.0, 20.0]))
     WheelTable.cached(Tire(), soils, 250e3)
     assert not list(folder.glob("*.pkl"))
+
+
+def test_the_folder_by_default_and_without_a_home(monkeypatch, tmp_path):
+    from pathlib import Path
+
+    monkeypatch.delenv("TERRAMECH_CACHE")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert disk_cache.cache_folder() == tmp_path / "terramech" / "tables"
+    monkeypatch.delenv("XDG_CACHE_HOME")
+
+    def no_home():
+        raise RuntimeError("Could not determine home directory.")
+
+    monkeypatch.setattr(Path, "home", staticmethod(no_home))
+    assert disk_cache.cache_folder() is None
