@@ -527,7 +527,7 @@ class SoilContact:
         xipos = arrays["xipos"]
         n, W = xipos.shape[0], len(self.wheels)
         table = self._slip_table()
-        if self._fixed is None or self._fixed[0].shape[0] != n:
+        if self._fixed is None or self._fixed[0] != n:
             radius = np.ascontiguousarray(np.broadcast_to(self.radius, (n, W)))
             slip0 = np.asarray(self.tire.slip, dtype=float)
             prescribed = np.ascontiguousarray(np.broadcast_to(slip0, (n, W)))
@@ -552,9 +552,8 @@ class SoilContact:
             fixed = (self.bodies, self.spin_joints, self.roots, self.normal, radius,
                      self.speed_floor, prescribed, *grids, grid_of, grade_add,
                      level, self._cos, *table.kernel, *scratch)  # fmt: skip
-            self._fixed = (radius, np.ones(n, dtype=bool), fixed)
-        every, fixed = self._fixed[1:]
-        axle, forward = fixed[-5], fixed[-4]
+            self._fixed = (n, np.ones(n, dtype=bool), scratch[0], scratch[1], fixed)
+        _, every, axle, forward, fixed = self._fixed
         # Fresh each step: a recording keeps them.
         centre = np.empty((n, W, 3))
         planar = np.empty((8, n, W))

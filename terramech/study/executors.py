@@ -262,15 +262,14 @@ class DaskExecutor(Executor):
         threads = sum(self.client.nthreads().values()) or 1
         limit = max(8, self.IN_FLIGHT_PER_THREAD * threads)
         queue = iter(enumerate(jobs))
-        index: dict = {}  # future key -> job index, for the tasks in flight
-        futures: dict = {}
+        flight: dict = {}  # future key -> (job index, future), the tasks in flight
 
         def submit() -> object | None:
             nxt = next(queue, None)
             if nxt is None:
                 return None
             future = self.client.submit(fn, nxt[1], pure=False)
-            index[future.key], futures[future.key] = nxt[0], future
+            flight[future.key] = nxt[0], future
             return future
 
         first = [f for f in (submit() for _ in range(limit)) if f is not None]
@@ -282,11 +281,10 @@ class DaskExecutor(Executor):
                 more = submit()  # the next task before this result is handled
                 if more is not None:
                     done.add(more)
-                i = index.pop(future.key)
-                futures.pop(future.key)
+                i, _ = flight.pop(future.key)
                 yield i, result
         finally:
-            self.client.cancel(list(futures.values()))
+            self.client.cancel([f for _, f in flight.values()])
 
     def close(self) -> None:  # noqa: D102
         if self.client is not None:

@@ -420,12 +420,14 @@ class _NodeRunner:
         # per-chunk files, not through the executor.
         stream = checkpoints is not None and self.ex.ships_results
 
+        def local(ids: np.ndarray) -> np.ndarray:  # the ids a chunk is stored by
+            return np.where(ids >= 0, ids - first, ids)
+
         def save_to(g: list[int]) -> ChunkFile | None:
             if not stream:
                 return None
-            ids = np.array(g)
-            local = np.where(ids >= 0, ids - first, ids)  # the batch's own ids
-            return ChunkFile(str(checkpoints.folder), checkpoints.key, local)
+            return ChunkFile(str(checkpoints.folder), checkpoints.key,
+                             local(np.array(g)))  # fmt: skip
 
         jobs = [
             ChunkJob(
@@ -450,9 +452,8 @@ class _NodeRunner:
                 ids = jobs[index].node_ids
                 if isinstance(arrays, ChunkReceipt):  # saved by the worker
                     _, arrays = checkpoints.load(arrays.path)
-                elif checkpoints is not None:  # stored by the batch's own ids
-                    local = np.where(ids >= 0, ids - first, ids)
-                    checkpoints.save(local, arrays)
+                elif checkpoints is not None:
+                    checkpoints.save(local(ids), arrays)
                 for j, node in enumerate(ids.tolist()):
                     done[int(node)] = {k: v[j] for k, v in arrays.items()}
                 finished += sum(1 for i in ids if i >= 0)

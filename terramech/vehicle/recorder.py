@@ -28,6 +28,8 @@ BLANK = {"mode": -1, "status": -1, "converged": False}
 _CHASSIS = ("heave", "pitch", "roll")
 #: What a car that drives itself records each step besides its positions.
 _KINEMATICS = ("speed", "slip", "spin_rate")
+#: The arrays a sample's parts are written to, where the names differ.
+_NAMES = {"wheel_height": "bounce"}
 _DTYPES = {"mode": np.int8, "status": np.int8, "converged": bool}
 
 
@@ -63,11 +65,7 @@ class Recorder:
                 BLANK.get(name, np.nan),
                 dtype=_DTYPES.get(name, float),
             )
-        self._values = [
-            (i, name) for i, name in enumerate(VALUE_FIELDS) if name in self.arrays
-        ]
-        self._block: dict[str, np.ndarray] | None = None  # (BLOCK, ...) each
-        self._kinematics: tuple[str, ...] = ()
+        self._block: dict | None = None  # part -> (BLOCK, ...) buffer
         self._pending = 0
         self.written = 0
 
@@ -94,8 +92,9 @@ class Recorder:
         Everything is copied: the arrays given may change afterwards.
         """
         parts = {
-            "qpos": qpos, "wheel_height": step.wheel_height, "values": step.values,
-            "codes": step.codes, "converged": step.converged,
+            "qpos": qpos, "wheel_height": step.wheel_height,
+            VALUE_FIELDS: step.values, ("mode", "status"): step.codes,
+            "converged": step.converged,
         }  # fmt: skip
         if kinematics is not None:
             parts.update(kinematics)
@@ -104,7 +103,6 @@ class Recorder:
                 name: np.empty((self.BLOCK, *np.shape(v)), dtype=np.asarray(v).dtype)
                 for name, v in parts.items()
             }
-            self._kinematics = tuple(kinematics or ())
         j = self._pending
         block = self._block
         for name, v in parts.items():
@@ -119,29 +117,20 @@ class Recorder:
         if not b:
             return
         s0, s1 = self.written, self.written + b
-        names, out, block = self.names, self.arrays, self._block
-
-        def pending(name):  # (n, b, ...) from the block's first b samples
-            return block[name][:b].swapaxes(0, 1)
-
-        q = pending("qpos")  # (n, b, nq)
-        for k, name in enumerate(_CHASSIS):
-            out[name][:, s0:s1] = q[:, :, names.chassis_qpos[k]]
-        out["compression"][:, s0:s1] = q[:, :, names.slide_qpos]
-        out["bounce"][:, s0:s1] = pending("wheel_height")
-        values, codes = block["values"][:b], block["codes"][:b]  # (b, F | 2, n, 4)
-        for i, name in self._values:
-            out[name][:, s0:s1] = values[:, i].swapaxes(0, 1)
-        out["mode"][:, s0:s1] = codes[:, 0].swapaxes(0, 1)
-        out["status"][:, s0:s1] = codes[:, 1].swapaxes(0, 1)
-        out["converged"][:, s0:s1] = pending("converged")
-        for name in self._kinematics:
-            if isinstance(name, tuple):  # stacked: (b, k, n, ...)
-                stacked = block[name][:b]
-                for k, row in enumerate(name):
-                    out[row][:, s0:s1] = stacked[:, k].swapaxes(0, 1)
+        names, out = self.names, self.arrays
+        for part, buffer in self._block.items():
+            samples = buffer[:b]  # (b, n, ...), or (b, k, n, ...) stacked
+            if part == "qpos":
+                q = samples.swapaxes(0, 1)  # (n, b, nq)
+                for k, name in enumerate(_CHASSIS):
+                    out[name][:, s0:s1] = q[:, :, names.chassis_qpos[k]]
+                out["compression"][:, s0:s1] = q[:, :, names.slide_qpos]
+            elif isinstance(part, tuple):  # rows by name; those not kept skipped
+                for k, name in enumerate(part):
+                    if name in out:
+                        out[name][:, s0:s1] = samples[:, k].swapaxes(0, 1)
             else:
-                out[name][:, s0:s1] = pending(name)
+                out[_NAMES.get(part, part)][:, s0:s1] = samples.swapaxes(0, 1)
         self.written, self._pending = s1, 0
 
     def finish(
