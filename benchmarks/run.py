@@ -424,10 +424,10 @@ def bench_fallbacks(samples: int, duration: float) -> dict[str, float]:
     left = 0
     complete = WheelTable.complete
 
-    def counting(self, gap, values, codes, flags, warm_start=None):
+    def counting(self, gap, values, codes, flags, warm_start=None, base=None):
         nonlocal left
         left += int(np.count_nonzero(~flags[0]))
-        return complete(self, gap, values, codes, flags, warm_start)
+        return complete(self, gap, values, codes, flags, warm_start, base)
 
     WheelTable.complete = counting
     try:

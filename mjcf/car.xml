@@ -24,7 +24,9 @@
 
   <!-- Seven DOF and no contacts need little scratch memory: a small arena
        keeps each of many model copies light (the default is 13 MB). -->
-  <size memory="512K"/>
+  <!-- nuserdata: the compiled coupling's per-copy context (its marker, the
+       copy, its batch, its calls: terramech/vehicle/_callback_kernel.py). -->
+  <size memory="512K" nuserdata="5"/>
 
   <statistic center="0 0 0.8" extent="4" meansize="0.3"/>
 

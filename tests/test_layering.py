@@ -25,7 +25,7 @@ PACKAGE = ROOT / "terramech"
 LAYERS = {
     "terramech.errors": 0, "terramech.fields": 0, "terramech.files": 0,
     "terramech.folders": 0, "terramech.progress": 0, "terramech.mjcf": 0,
-    "terramech.lazy": 0,
+    "terramech.lazy": 0, "terramech.callbacks": 0,
     "terramech.validation": 0,
     "terramech.wheel": 1,
     "terramech.vehicle": 2, "terramech.plugin": 2,
@@ -170,9 +170,11 @@ def test_no_private_attribute_of_another_object_is_read():
                 wrong.append(
                     f"{path.relative_to(ROOT)}:{node.lineno} reads .{node.attr}"
                 )
-    # One deliberate exception: the web replay binds MuJoCo's web viewer to
-    # the loopback only, by wrapping two internals of mujoco.studio.
-    allowed = {"bind_public_socket", "_print_url_banner"}
+    # Two deliberate exceptions: the web replay binds MuJoCo's web viewer to
+    # the loopback only, by wrapping two internals of mujoco.studio; and the
+    # compiled callback finds MuJoCo's struct fields from the structs'
+    # addresses, which the bindings give only as ``_address``.
+    allowed = {"bind_public_socket", "_print_url_banner", "_address"}
     wrong = [w for w in wrong if w.rpartition(".")[2] not in allowed]
     assert not wrong, "\n".join(wrong)
 

@@ -49,6 +49,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from terramech import callbacks
 from terramech.errors import InputError, check_choice, check_range
 from terramech.fields import params, stack_params
 from terramech.plugin import _contact_kernel
@@ -655,12 +656,10 @@ class SoilContact:
             touched.setdefault(id(data), data)
             last[:] = [self.apply(data)]
 
-        previous = mujoco.get_mjcb_control()
-        mujoco.set_mjcb_control(control)
         try:
-            yield last
+            with callbacks.exclusive(control, "SoilContact.installed"):
+                yield last
         finally:
-            mujoco.set_mjcb_control(previous)
             for data in touched.values():  # no soil force outlives the block
                 data.xfrc_applied[self.bodies] = 0.0
             with _Installed.lock:

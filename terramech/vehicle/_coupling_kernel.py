@@ -20,13 +20,15 @@ import numpy as np
 
 from terramech.wheel import lookup
 
-__all__ = ["AVAILABLE", "couple"]
+__all__ = ["AVAILABLE", "couple", "mr_force"]
 
 #: Whether the coupling uses the compiled step (numba, and not switched off).
 AVAILABLE = lookup.IMPLEMENTATION == "numba"
 
 #: The compiled step, or None without numba.
 couple = None
+#: The compiled MR damper force, or None without numba.
+mr_force = None
 
 if lookup.numba is not None:
     numba = lookup.numba
@@ -96,3 +98,29 @@ if lookup.numba is not None:
             codes, flags,
         )  # fmt: skip
         return z, out, codes, flags, n_left, n_nonfinite
+
+    @numba.njit(cache=True, nogil=True)
+    def _mr_kernel(rate, f, vm, out):
+        n, W = rate.shape
+        for c in range(n):
+            for w in range(W):
+                out[c, w] = -(f[c] * math.tanh(rate[c, w] / vm[c]))
+
+    def mr_force(rate, yield_force, velocity):
+        """``-F_mr tanh(v / v_mr)`` [N], (n, W), with the C library's tanh.
+
+        The compiled callback's arithmetic (numpy's own tanh may differ from
+        it in the last bit), so that the Python loop and the callback agree
+        bit for bit.
+
+        Args:
+            rate: (n, W) compression rates du/dt [m/s].
+            yield_force: F_mr [N], a number or (n,).
+            velocity: v_mr [m/s], a number or (n,).
+        """
+        n = rate.shape[0]
+        f = np.ascontiguousarray(np.broadcast_to(np.asarray(yield_force, float), n))
+        vm = np.ascontiguousarray(np.broadcast_to(np.asarray(velocity, float), n))
+        out = np.empty(rate.shape)
+        _mr_kernel(np.ascontiguousarray(rate, dtype=float), f, vm, out)
+        return out

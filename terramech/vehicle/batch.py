@@ -56,6 +56,7 @@ from terramech.errors import InputError, check_integer
 from terramech.fields import stack_params
 from terramech.plugin.contact import batch_arrays
 from terramech.plugin.terrain import CopiesTerrain
+from terramech.vehicle.callback_run import applies, run_in_c
 from terramech.vehicle.coupling import CarCoupling
 from terramech.vehicle.drive import (
     DRIVE_SCENE,
@@ -82,6 +83,7 @@ from terramech.vehicle.run import (
     Run,
     check_drive,
     prescribed_kinematics,
+    terrain_at,
     wheel_terrain_heights,
 )
 from terramech.vehicle.ruts import track_ruts
@@ -95,6 +97,10 @@ from terramech.wheel.tire import Tire
 __all__ = ["CopiesResult", "Copy", "simulate_copies"]
 
 _VEL = mujoco.mjtStage.mjSTAGE_VEL
+_INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -231,7 +237,7 @@ def _models(copies: Sequence[Copy]) -> list[mujoco.MjModel]:
     for c in copies:
         hf = c.heightfield
         try:
-            same = (id(hf), c.vehicle, c.run.timestep)
+            same = (id(hf), c.vehicle, c.run.timestep, c.run.integrator)
             hash(same)
         except TypeError:  # a vehicle holding arrays: no sharing
             same = None
@@ -250,6 +256,7 @@ def _models(copies: Sequence[Copy]) -> list[mujoco.MjModel]:
                 _write_grid(model, hf)
             apply_vehicle(model, c.vehicle)
         model.opt.timestep = c.run.timestep
+        model.opt.integrator = _INTEGRATORS[c.run.integrator]
         models.append(model)
         if same is not None:
             shared[same] = model
@@ -271,14 +278,11 @@ def _check_runs(copies: Sequence[Copy]) -> Run:
         raise InputError("copies", "must hold at least one Copy; got none.")
     run = copies[0].run
     for i, c in enumerate(copies):
-        if c.run.integrator != "euler":
+        if c.run.integrator != run.integrator:
             raise InputError(
                 "run.integrator",
-                f"= {c.run.integrator!r} in copy {i}; copies step in lock step with "
-                "semi-implicit Euler (mujoco.batch runs the coupling between "
-                "MuJoCo's half steps and refuses Python callbacks). Use "
-                "integrator='euler', or terramech.vehicle.simulate.simulate for an "
-                "RK4 run.",
+                f"must be the same in every copy of a batch: copy {i} has "
+                f"{c.run.integrator!r}, copy 0 {run.integrator!r}.",
             )
         if c.run.drive != run.drive:
             raise InputError(
@@ -303,6 +307,7 @@ def simulate_copies(
     every: int = 1,
     nthread: int = 1,
     progress: Callable[[float], None] | None = None,
+    compiled: bool | None = None,
 ) -> CopiesResult:
     """Drive n copies of the car in lock step (docs/model.md §4b and §11).
 
@@ -318,6 +323,12 @@ def simulate_copies(
         nthread: threads of the MuJoCo batch (the coupling runs in this
             thread).
         progress: called now and then with the fraction of steps done.
+        compiled: run the coupling inside MuJoCo's step, as its compiled
+            control callback (:mod:`terramech.vehicle.callback_run`): the
+            batch steps in C, on its threads, with no Python per step.
+            None (default): where it can (numba, a tabulated soil, no
+            ruts); False: the Python loop; True: insist. Both give the same
+            numbers. RK4 runs only this way.
 
     Returns:
         The time series of every copy. A copy of one is
@@ -337,12 +348,17 @@ def simulate_copies(
     """
     every = check_integer("every", every, 1, fix="Record every step with 1.")
     run = _check_runs(copies)
+    if run.integrator != "euler" and compiled is False:
+        raise InputError("compiled", "= False cannot run RK4: " + _RK4_IN_C)
     if run.drive != "prescribed":
         return _simulate_drive_copies(copies, run, every, nthread, progress)
     n = len(copies)
     vehicle_all = _stacked_vehicle([c.vehicle for c in copies])
     ground_all = _stacked_ground([c.ground for c in copies])
     heights = np.stack(_terrain_heights(copies), axis=1)  # (n_steps + 1, n, 4)
+    stages = _STAGES[run.integrator]
+    # RK4's stages read the heights at every half step.
+    under = heights if stages == 1 else np.stack(_terrain_heights(copies, 2), axis=1)
     steps = np.arange(0, run.n_steps + 1, every)
     time = steps * run.timestep  # equals run.times()[steps]
     travel = np.stack([c.run.travel(time) for c in copies])  # (n, T)
@@ -360,36 +376,46 @@ def simulate_copies(
         xipos = batch.bind("xipos")
         ruts = track_ruts(vehicle_all, ground_all, run, n)
         coupling = CarCoupling(names, vehicle_all, ground_all, warm, ruts)
-
+        in_c = _in_c(coupling, run.integrator, compiled)
         rec = Recorder(names, n, steps.size, RECORDED_FIELDS)
-        n_valid = np.zeros(n, dtype=int)
         running = np.array([not m for m in messages])
-        active = None if running.all() else np.flatnonzero(running)
-        report = max(1, run.n_steps // 100)
-        for k in range(run.n_steps + 1):
-            if seen:  # a warning arrived in the last step: whose?
-                seen.clear()
-                t = k * run.timestep
-                active = _stop_warned(running, counters, models, messages, t, active)
-            if active is not None and active.size == 0:
-                break
-            step = coupling.step(xipos, qvel, heights[k], xfrc, qfrc,
-                                 None if active is None else running,
-                                 time=k * run.timestep)  # fmt: skip
-            if not step.sound:
-                bad = running & step.failed()
-                for i in np.flatnonzero(bad):
-                    messages[i] = step.message(int(i), float(k * run.timestep))
-                active = _stop(running, bad, active)
+        if in_c:
+            n_valid = run_in_c(
+                batch, models, names, coupling, under, stages=stages,
+                every=every, n_samples=steps.size, timestep=run.timestep,
+                running=running, messages=messages, rec=rec, progress=progress,
+            )  # fmt: skip
+            active = np.flatnonzero(running)
+        else:
+            n_valid = np.zeros(n, dtype=int)
+            active = None if running.all() else np.flatnonzero(running)
+            report = max(1, run.n_steps // 100)
+            for k in range(run.n_steps + 1):
+                if seen:  # a warning arrived in the last step: whose?
+                    seen.clear()
+                    t = k * run.timestep
+                    active = _stop_warned(
+                        running, counters, models, messages, t, active
+                    )
                 if active is not None and active.size == 0:
                     break
-            if k % every == 0:
-                rec.add(qpos, step)
-                n_valid[running] = k // every + 1
-            if k < run.n_steps:
-                _advance(batch, active)
-            if progress is not None and (k % report == 0 or k == run.n_steps):
-                progress(k / run.n_steps)
+                step = coupling.step(xipos, qvel, heights[k], xfrc, qfrc,
+                                     None if active is None else running,
+                                     time=k * run.timestep)  # fmt: skip
+                if not step.sound:
+                    bad = running & step.failed()
+                    for i in np.flatnonzero(bad):
+                        messages[i] = step.message(int(i), float(k * run.timestep))
+                    active = _stop(running, bad, active)
+                    if active is not None and active.size == 0:
+                        break
+                if k % every == 0:
+                    rec.add(qpos, step)
+                    n_valid[running] = k // every + 1
+                if k < run.n_steps:
+                    _advance(batch, active)
+                if progress is not None and (k % report == 0 or k == run.n_steps):
+                    progress(k / run.n_steps)
         # Warnings that reached another handler than ours: the step is unknown.
         _stop_warned(running, counters, models, messages, None, active)
     written = rec.n_recorded
@@ -402,6 +428,39 @@ def simulate_copies(
         kinematics,
     )  # fmt: skip
     return _copies_result(time, arrays, messages, n_valid, every)
+
+
+#: MuJoCo's calls of the control callback per step, by integrator.
+_STAGES = {"euler": 1, "rk4": 4}
+_RK4_IN_C = (
+    "copies step RK4 in lock step only with the coupling compiled into MuJoCo's "
+    "step (its control callback at every stage; mujoco.batch refuses Python "
+    "callbacks), which needs numba (the 'fast' extra, not switched off by "
+    "TERRAMECH_NUMBA=0), a tabulated soil and no ruts. Use integrator = 'euler', "
+    "or terramech.vehicle.simulate.simulate for single RK4 runs."
+)
+
+
+def _in_c(coupling: CarCoupling, integrator: str, compiled: bool | None) -> bool:
+    """Whether the batch runs with the coupling in MuJoCo's step (callback_run).
+
+    Raises:
+        terramech.errors.InputError: ``compiled`` True, or RK4, where it cannot.
+    """
+    if compiled is False:
+        return False
+    if applies(coupling):
+        return True
+    if integrator != "euler":
+        raise InputError("run.integrator", "= 'rk4' cannot run here: " + _RK4_IN_C)
+    if compiled:
+        raise InputError(
+            "compiled",
+            "= True needs numba (not switched off by TERRAMECH_NUMBA=0), a "
+            "tabulated soil and no ruts. Leave compiled at None to take the Python "
+            "loop where it cannot.",
+        )
+    return False
 
 
 def _copies_result(time, arrays, messages, n_valid, every) -> CopiesResult:
@@ -491,8 +550,11 @@ def _rest(copies, models, names, wheel_height, qpos, qvel) -> list[str]:
     return messages
 
 
-def _terrain_heights(copies: Sequence[Copy]) -> list[np.ndarray]:
-    """Every copy's (n_steps + 1, 4) terrain heights, once per distinct input."""
+def _terrain_heights(copies: Sequence[Copy], per_step: int = 1) -> list[np.ndarray]:
+    """Every copy's (per_step n_steps + 1, 4) terrain heights, once per input.
+
+    ``per_step`` 2: at every half step (RK4's stages).
+    """
     known: dict = {}
     out = []
     for c in copies:
@@ -502,7 +564,13 @@ def _terrain_heights(copies: Sequence[Copy]) -> list[np.ndarray]:
         except TypeError:  # a vehicle holding arrays
             key = object()
         if key not in known:
-            known[key] = wheel_terrain_heights(c.heightfield, c.vehicle, c.run)
+            if per_step == 1:
+                known[key] = wheel_terrain_heights(c.heightfield, c.vehicle, c.run)
+            else:
+                times = np.arange(per_step * c.run.n_steps + 1) * (
+                    c.run.timestep / per_step
+                )
+                known[key] = terrain_at(c.heightfield, c.vehicle, c.run, times)
         out.append(known[key])
     return out
 

@@ -56,6 +56,7 @@ __all__ = [
     "CouplingStep",
     "WheelSoilCoupling",
     "coupling_forces",
+    "slide_force",
 ]
 
 
@@ -213,6 +214,16 @@ class WheelSoilCoupling:
             for k in range(model.body_dofnum[b])
         ]
         return cls(ground, tire_stiffness, bodies, dofs, warm_start=warm_start)
+
+    @property
+    def table(self):
+        """The :class:`~terramech.wheel.table.WheelTable` it looks up, or None."""
+        return self._table
+
+    @property
+    def compiled(self) -> bool:
+        """Whether it takes the compiled step (a table and numba)."""
+        return self._compiled
 
     def warm_start(self) -> WheelState | None:
         """The last step's wheel states (the next step's warm start), or None."""
@@ -418,8 +429,29 @@ class CarCoupling:
                 if active is not None:
                     keep &= active
                 rate = np.where(keep[:, None], rate, 0.0)
-            qfrc[:, self.names.slide_dofs] = -self.vehicle.mr_force(rate)
+            qfrc[:, self.names.slide_dofs] = slide_force(self.vehicle, rate)
         return step
+
+
+
+def slide_force(vehicle: Vehicle, rate: np.ndarray) -> np.ndarray:
+    """The MR damper's ``-F_mr tanh(du/dt / v_mr)`` on the slides [N], (n, 4).
+
+    :meth:`~terramech.vehicle.params.Vehicle.mr_force`, negated, computed as
+    the compiled callback computes it where numba is used (numpy's tanh may
+    differ from the C library's in the last bit).
+
+    Args:
+        vehicle: the vehicle (fields one per copy, (n,), or one for all).
+        rate: (n, 4) the slides' compression rates [m/s].
+    """
+    if vehicle.damper != "linear" and _coupling_kernel.AVAILABLE:
+        rate = np.asarray(rate, dtype=float)
+        if rate.ndim == 2:
+            return _coupling_kernel.mr_force(
+                rate, vehicle.mr_yield_force, vehicle.mr_velocity
+            )
+    return -vehicle.mr_force(rate)
 
 
 @dataclass(frozen=True, eq=False)
@@ -482,7 +514,7 @@ def coupling_forces(
     )
     k1 = np.asarray(vehicle.tire_stiffness, dtype=float)[..., None]
     state = ground.solve(gaps, k1, warm_start)
-    slide = -vehicle.mr_force(compression_rate)
+    slide = slide_force(vehicle, compression_rate)
     if slide.shape != state.load.shape:
         slide = np.broadcast_to(slide, state.load.shape)
     return Coupling(wheel_force=state.load, slide_force=slide, gap=gaps, state=state)

@@ -50,6 +50,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from terramech import callbacks
 from terramech.errors import InputError
 from terramech.vehicle.coupling import CarCoupling
 from terramech.vehicle.model import (
@@ -375,7 +376,9 @@ def _run_rk4(
     first stage of a step sees the step's own state with fresh kinematics:
     that is where the sample is recorded, and a last ``mj_forward`` records
     the final one. The callback is MuJoCo's global ``mjcb_control``: it is
-    installed for the run only (the previous one is restored), and no other
+    installed for the run only (:func:`terramech.callbacks.exclusive`; the
+    previous one is restored, and a batch running in C meanwhile makes this
+    refuse), and no other
     thread may use MuJoCo callbacks meanwhile. MuJoCo checks the state
     before the first stage and the acceleration after it; a warning seen at
     any stage stops the run before the next sample.
@@ -401,16 +404,13 @@ def _run_rk4(
         if message is not None:
             raise RunStopped
 
-    previous = mujoco.get_mjcb_control()
-    mujoco.set_mjcb_control(control)
-    try:
-        for _ in range(run.n_steps):
-            mujoco.mj_step(model, data)
-        mujoco.mj_forward(model, data)  # the last sample
-    except RunStopped:
-        pass
-    finally:
-        mujoco.set_mjcb_control(previous)
+    with callbacks.exclusive(control, "an RK4 run (simulate)"):
+        try:
+            for _ in range(run.n_steps):
+                mujoco.mj_step(model, data)
+            mujoco.mj_forward(model, data)  # the last sample
+        except RunStopped:
+            pass
     return message
 
 
@@ -482,9 +482,5 @@ def coupled_control(
         if message is not None:
             raise SimulationError(message, None)
 
-    previous = mujoco.get_mjcb_control()
-    mujoco.set_mjcb_control(control)
-    try:
+    with callbacks.exclusive(control, "coupled_control"):
         yield
-    finally:
-        mujoco.set_mjcb_control(previous)

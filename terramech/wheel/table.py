@@ -506,12 +506,15 @@ class WheelTable:
             n_nonfinite,
         )
 
-    def complete(self, gap, values, codes, flags, warm_start=None) -> None:
+    def complete(self, gap, values, codes, flags, warm_start=None, base=None) -> None:
         """Solve directly, in place, the gaps :meth:`lookup` left (finite gaps).
 
         Gaps beyond the grid or in a cell that failed its certification;
         ``warm_start`` (a :class:`~terramech.wheel.state.WheelState` of the
         gaps' shape, or None) starts the root finds where the table cannot.
+        ``base`` (the gaps' entries of :meth:`base`, flat) names the
+        parameter sets of gaps that are a part of a call's (one copy's
+        wheels); None: ``base(gap.shape)``.
         """
         g = gap.reshape(-1)
         shape = gap.shape
@@ -526,7 +529,8 @@ class WheelTable:
         pos = (np.log(g[direct]) - self.log_gap0) / self.step
         cell = np.floor(pos).astype(np.int64)
         inside = (cell >= 0) & (cell <= K - 2)
-        sets = self.base(shape)[direct] // (K - 1)
+        base = self.base(shape) if base is None else base
+        sets = base[direct] // (K - 1)
         warm = self._warm(direct, g[direct], sets, cell, inside, shape, warm_start)
         self._direct(direct, g[direct], sets, warm, out, codes, flags)
 

@@ -212,8 +212,11 @@ one = simulate(hf, vehicle=v, run=run)
 rk4 = simulate(hf, vehicle=v, run=Run(speed=20.0, duration=0.3, timestep=5e-3,
                                       integrator="rk4"))
 both = simulate_copies([Copy(hf, v, SoilGround(), run)] * 2)
+mr = Vehicle(damper="mr")
+damped = simulate_copies([Copy(hf, mr, SoilGround(), run)] * 2)
 np.save(__import__("sys").argv[1], np.concatenate(
-    [one.heave, rk4.heave, both.heave.ravel(), one.wheel.load.ravel()]))
+    [one.heave, rk4.heave, both.heave.ravel(), one.wheel.load.ravel(),
+     damped.heave.ravel(), damped.wheel["load"].ravel()]))
 print(lookup.IMPLEMENTATION)
 """
 
@@ -222,7 +225,9 @@ print(lookup.IMPLEMENTATION)
 def test_without_numba_the_numpy_coupling_drives_the_same_car(tmp_path):
     """The optional extra changes the speed, not the answers (to a few ulps).
 
-    Light cargo at 20 m/s meets both wheel models and the switch cells.
+    Light cargo at 20 m/s meets both wheel models and the switch cells; with
+    numba the batches run in C (the compiled callback), without it in the
+    Python loop on numpy.
     """
     results = {}
     for flag in ("0", "1"):

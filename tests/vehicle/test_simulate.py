@@ -352,10 +352,16 @@ def test_an_rk4_failure_keeps_the_samples_and_restores_the_callback():
     assert mujoco.get_mjcb_control() is None
 
 
-def test_copies_refuse_rk4():
+def test_copies_refuse_rk4_where_the_coupling_cannot_run_in_c():
     from terramech.vehicle.batch import Copy, simulate_copies
 
     run = Run(duration=0.01, integrator="rk4")
     c = Copy(run_heightfield(Flat(), LIGHT, run), LIGHT, RigidGround(), run)
-    with pytest.raises(ValueError, match=r"integrator='euler', or terramech\.vehicle"):
+    # Hard ground has no wheel table: no compiled callback, no RK4 batch.
+    with pytest.raises(
+        ValueError, match=r"integrator = 'euler', or terramech\.vehicle"
+    ):
         simulate_copies([c])
+    soil = Copy(c.heightfield, LIGHT, SoilGround(), run)
+    with pytest.raises(ValueError, match=r"compiled = False cannot run RK4"):
+        simulate_copies([soil], compiled=False)

@@ -1,0 +1,310 @@
+"""The coupling as MuJoCo's control callback, compiled (numba ``cfunc``).
+
+MuJoCo calls ``mjcb_control`` once per copy and step (four times with RK4,
+once per stage) on the batch's own threads, without the GIL. The callback
+built here (:func:`callback`) reads its copy's context from ``userdata``
+(:data:`USERDATA`: a marker, the copy's index, the address of its batch's
+context and the number of calls so far), then does for that copy what
+:meth:`terramech.vehicle.coupling.WheelSoilCoupling.step` and
+:class:`~terramech.vehicle.coupling.CarCoupling` do for all copies at once:
+
+1. stop the copy where MuJoCo warned (its counters rose), its wheel
+   velocities are not finite, or a gap is not finite;
+2. read the wheel-centre heights from ``xipos``, form the gaps with the
+   prescribed terrain heights of the step (RK4: of the stage's half step),
+   look each up in the wheel table (:func:`terramech.wheel.lookup.lookup_one`,
+   the same compiled arithmetic as the Python loop's), and write the tire
+   loads into ``xfrc_applied``;
+3. hand the wheels the table leaves to Python (a numba object-mode call
+   that takes the GIL: :func:`solve_left` of the batch's context), as rare
+   as the table's fallbacks;
+4. write the MR damper's force into ``qfrc_applied``;
+5. at a recorded step's first stage, copy the positions, wheel heights and
+   wheel states into the copy's rows of the record arrays.
+
+Data that is not marked (any other model stepped in the process meanwhile)
+is left alone: the callback checks ``mjModel.nuserdata`` and the marker
+first. The offsets of the fields in MuJoCo's structs come from
+:func:`terramech.vehicle.data_layout.layout`; they are constants of the
+compiled callback, so it is compiled once per process (about a second) and
+not cached on disk; the kernel it calls (:func:`_step_copy`) is.
+
+Defined when numba imports; :data:`AVAILABLE` says whether the package uses
+it (``TERRAMECH_NUMBA=0`` switches it off).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import math
+import warnings
+
+import numpy as np
+
+from terramech.wheel import lookup
+
+__all__ = [
+    "AVAILABLE",
+    "CTX",
+    "MAGIC",
+    "STATUS",
+    "USERDATA",
+    "callback",
+]
+
+#: Whether the compiled callback can be used (numba, and not switched off).
+AVAILABLE = lookup.IMPLEMENTATION == "numba"
+
+#: ``userdata`` of a copy: what each slot holds.
+USERDATA = ("marker", "copy", "context", "calls", "spare")
+#: The marker of a copy of ours (any other value: not ours, left alone).
+MAGIC = 7.0e19 + 1.25e5
+
+#: The integer context of a batch: the slot of each entry.
+CTX = (
+    "n", "W", "F", "stages", "every", "T", "nq", "nv", "nbody", "K", "mr",
+    "S", "heights", "bodies", "dofs", "radius", "base", "columns", "PK",
+    "ints", "ncell", "floats", "out", "codes", "flags", "z", "gaps", "mrf",
+    "mrv", "rec_q", "rec_z", "rec_values", "rec_codes", "rec_conv", "status",
+    "warnings", "nwarn", "key", "fctx", "prev_warn",
+)  # fmt: skip
+_I = {name: i for i, name in enumerate(CTX)}
+
+#: A copy's row of the ``status`` array: what each column holds.
+STATUS = ("reason", "stop", "last_call", "left")
+#: Reasons a copy stopped (``status[c, 0]``); 0 while it runs.
+#: RESET: MuJoCo reset the copy's data after a warning (seen from Python).
+RUNNING, WARNED, NOT_FINITE, FAILED, ERROR, RESET = 0, 1, 2, 3, 4, 5
+
+callback = None
+
+if lookup.numba is not None:
+    import numba
+    from llvmlite import ir
+    from numba import types
+    from numba.extending import intrinsic
+
+    lookup_one = lookup.lookup_one
+
+    @intrinsic
+    def _pointer_at(typingctx, base, offset):
+        """The pointer stored at ``base + offset`` bytes."""
+        sig = types.voidptr(types.voidptr, types.intp)
+
+        def codegen(context, builder, signature, args):
+            p = builder.gep(args[0], [args[1]])
+            slot = builder.bitcast(p, ir.PointerType(ir.PointerType(ir.IntType(8))))
+            return builder.load(slot)
+
+        return sig, codegen
+
+    @intrinsic
+    def _offset(typingctx, base, offset):
+        """``base + offset`` bytes."""
+        sig = types.voidptr(types.voidptr, types.intp)
+
+        def codegen(context, builder, signature, args):
+            return builder.gep(args[0], [args[1]])
+
+        return sig, codegen
+
+    @intrinsic
+    def _address(typingctx, value):
+        """An address held as an integer, as a pointer."""
+        sig = types.voidptr(types.int64)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], ir.PointerType(ir.IntType(8)))
+
+        return sig, codegen
+
+    _HALF = (0, 1, 1, 2)  # RK4 stage j runs at half step 2k + _HALF[j]
+
+    @numba.njit(cache=True, nogil=True)
+    def _stop(status, c, stop, reason):
+        status[c, 0] = reason
+        status[c, 1] = stop
+
+    @numba.njit(cache=True, nogil=True)
+    def _record(ctx, c, k, qpos, out, codes, flags, z):
+        every, T, W, F, nq = ctx[4], ctx[5], ctx[1], ctx[2], ctx[6]
+        if k % every != 0 or k // every >= T:
+            return
+        s = k // every
+        n = ctx[0]
+        rec_q = numba.carray(_address(ctx[29]), (n, T, nq), np.float64)
+        rec_z = numba.carray(_address(ctx[30]), (n, T, W), np.float64)
+        rec_v = numba.carray(_address(ctx[31]), (n, T, F, W), np.float64)
+        rec_c = numba.carray(_address(ctx[32]), (n, T, 2, W), np.int8)
+        rec_k = numba.carray(_address(ctx[33]), (n, T, W), np.bool_)
+        for q in range(nq):
+            rec_q[c, s, q] = qpos[q]
+        for w in range(W):
+            i = W * c + w
+            rec_z[c, s, w] = z[c, w]
+            for f in range(F):
+                rec_v[c, s, f, w] = out[f, i]
+            rec_c[c, s, 0, w] = codes[0, i]
+            rec_c[c, s, 1, w] = codes[1, i]
+            rec_k[c, s, w] = flags[1, i]
+
+    @numba.njit(cache=True, nogil=True)
+    def _step_copy(ud, ctx, fctx, qpos_p, qvel_p, xipos_p, xfrc_p, qfrc_p, warn_p):
+        """One call for one copy; 1 where Python must solve wheels, else 0."""
+        c = int(ud[1])
+        j = int(ud[3])
+        ud[3] = j + 1
+        n, W, F, S = ctx[0], ctx[1], ctx[2], ctx[3]
+        status = numba.carray(_address(ctx[34]), (n, 4), np.int64)
+        if status[c, 0] != RUNNING:
+            return 0
+        status[c, 2] = j
+        k = j // S
+        stage = j - k * S
+        later = 1 if stage > 0 else 0
+        nwarn = ctx[36]
+        warn = numba.carray(warn_p, (nwarn, 2), np.int32)
+        prev = numba.carray(_address(ctx[39]), (n, nwarn), np.int32)
+        for w in range(nwarn):
+            if warn[w, 1] != prev[c, w]:
+                snap = numba.carray(_address(ctx[35]), (n, nwarn, 2), np.int32)
+                for v in range(nwarn):
+                    snap[c, v, 0] = warn[v, 0]
+                    snap[c, v, 1] = warn[v, 1]
+                _stop(status, c, k + later, WARNED)
+                return 0
+        nv, nbody = ctx[7], ctx[8]
+        qvel = numba.carray(qvel_p, (nv,), np.float64)
+        xipos = numba.carray(xipos_p, (nbody, 3), np.float64)
+        xfrc = numba.carray(xfrc_p, (nbody, 6), np.float64)
+        bodies = numba.carray(_address(ctx[13]), (W,), np.int64)
+        dofs = numba.carray(_address(ctx[14]), (W,), np.int64)
+        for w in range(W):
+            if not math.isfinite(qvel[dofs[w]]):
+                _stop(status, c, k + later, NOT_FINITE)
+                return 0
+        row = k if S == 1 else 2 * k + _HALF[stage]
+        heights = numba.carray(_address(ctx[12]), (ctx[11], n, W), np.float64)
+        radius = numba.carray(_address(ctx[15]), (n,), np.float64)
+        base = numba.carray(_address(ctx[16]), (n * W,), np.int64)
+        columns = numba.carray(_address(ctx[17]), (F, ctx[18]), np.float64)
+        ints = numba.carray(_address(ctx[19]), (4, ctx[20]), np.int64)
+        floats = numba.carray(_address(ctx[21]), (2, ctx[20]), np.float64)
+        out = numba.carray(_address(ctx[22]), (F, n * W), np.float64)
+        codes = numba.carray(_address(ctx[23]), (2, n * W), np.int8)
+        flags = numba.carray(_address(ctx[24]), (2, n * W), np.bool_)
+        z = numba.carray(_address(ctx[25]), (n, W), np.float64)
+        gaps = numba.carray(_address(ctx[26]), (n, W), np.float64)
+        log_gap0, step = fctx[0], fctx[1]
+        n_left = 0
+        for w in range(W):
+            i = W * c + w
+            zi = xipos[bodies[w], 2]
+            z[c, w] = zi
+            gi = heights[row, c, w] - (zi - radius[c])
+            gaps[c, w] = gi
+            r = lookup_one(i, gi, base[i], log_gap0, step, ctx[9], columns, ints,
+                           floats, out, codes, flags)  # fmt: skip
+            if r == 2:
+                _stop(status, c, k + later, NOT_FINITE)
+                return 0
+            if r == 1:
+                n_left += 1
+            else:
+                xfrc[bodies[w], 2] = out[0, i]
+        if ctx[10]:
+            qfrc = numba.carray(qfrc_p, (nv,), np.float64)
+            mrf = numba.carray(_address(ctx[27]), (n,), np.float64)
+            mrv = numba.carray(_address(ctx[28]), (n,), np.float64)
+            for w in range(W):
+                qfrc[dofs[w]] = -(mrf[c] * math.tanh(qvel[dofs[w]] / mrv[c]))
+        if n_left:
+            status[c, 3] += n_left
+            return 1
+        if stage == 0:
+            qpos = numba.carray(qpos_p, (ctx[6],), np.float64)
+            _record(ctx, c, k, qpos, out, codes, flags, z)
+        return 0
+
+    @numba.njit(cache=True, nogil=True)
+    def _after_python(ud, ctx, qpos_p, xipos_p, xfrc_p, solved):
+        """Write the loads Python solved; stop the copy where it failed."""
+        c = int(ud[1])
+        j = int(ud[3]) - 1
+        n, W, F, S = ctx[0], ctx[1], ctx[2], ctx[3]
+        status = numba.carray(_address(ctx[34]), (n, 4), np.int64)
+        k = j // S
+        stage = j - k * S
+        if solved != 0:
+            reason = FAILED if solved == 1 else ERROR
+            _stop(status, c, k + (1 if stage > 0 else 0), reason)
+            return
+        xfrc = numba.carray(xfrc_p, (ctx[8], 6), np.float64)
+        bodies = numba.carray(_address(ctx[13]), (W,), np.int64)
+        out = numba.carray(_address(ctx[22]), (F, n * W), np.float64)
+        codes = numba.carray(_address(ctx[23]), (2, n * W), np.int8)
+        flags = numba.carray(_address(ctx[24]), (2, n * W), np.bool_)
+        z = numba.carray(_address(ctx[25]), (n, W), np.float64)
+        for w in range(W):
+            xfrc[bodies[w], 2] = out[0, W * c + w]
+        if stage == 0:
+            qpos = numba.carray(qpos_p, (ctx[6],), np.float64)
+            _record(ctx, c, k, qpos, out, codes, flags, z)
+
+    #: The Python side of each batch's context, by key (object mode reads it).
+    CONTEXTS: dict = {}
+
+    def _solve_left(key: int, c: int) -> int:
+        """Python's part of a call: the wheels of copy c the table left."""
+        try:
+            return CONTEXTS[key].solve_left(c)
+        except Exception as error:  # it cannot cross C: kept, raised after
+            context = CONTEXTS.get(key)
+            if context is not None:
+                context.errors.append((c, error))
+            return 2
+
+    @numba.njit(nogil=True)
+    def _python(key, c):
+        with numba.objmode(solved="int64"):
+            solved = _solve_left(key, c)
+        return solved
+
+    @functools.cache
+    def callback(layout):
+        """The ctypes function to install as ``mjcb_control`` (compiled once).
+
+        Args:
+            layout: the :class:`~terramech.vehicle.data_layout.Layout`.
+        """
+        nud_offset = layout.nuserdata
+        off = layout.offset
+        ud_o, qpos_o, qvel_o = off("userdata"), off("qpos"), off("qvel")
+        xipos_o, xfrc_o, qfrc_o = off("xipos"), off("xfrc_applied"), off("qfrc_applied")
+        warn_o = layout.warning
+        nud = len(USERDATA)
+
+        def control(m, d):
+            nuser = numba.carray(_offset(m, nud_offset), (1,), np.int32)
+            if nuser[0] != nud:
+                return
+            ud = numba.carray(_pointer_at(d, ud_o), (nud,), np.float64)
+            if ud[0] != MAGIC:
+                return
+            ctx = numba.carray(_address(int(ud[2])), (len(CTX),), np.int64)
+            fctx = numba.carray(_address(ctx[38]), (2,), np.float64)
+            qpos_p, xipos_p = _pointer_at(d, qpos_o), _pointer_at(d, xipos_o)
+            xfrc_p, qvel_p = _pointer_at(d, xfrc_o), _pointer_at(d, qvel_o)
+            qfrc_p, warn_p = _pointer_at(d, qfrc_o), _offset(d, warn_o)
+            left = _step_copy(ud, ctx, fctx, qpos_p, qvel_p, xipos_p, xfrc_p,
+                              qfrc_p, warn_p)  # fmt: skip
+            if left:
+                solved = _python(ctx[37], int(ud[1]))
+                _after_python(ud, ctx, qpos_p, xipos_p, xfrc_p, solved)
+
+        with warnings.catch_warnings():  # object mode "won't allow parallel
+            warnings.simplefilter("ignore", numba.NumbaWarning)  # execution": known
+            compiled = numba.cfunc(types.void(types.voidptr, types.voidptr))(control)
+        function = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+        return compiled, ctypes.cast(compiled.address, function)
