@@ -17,11 +17,20 @@ Each refuses, with :class:`~terramech.errors.InputError`, to replace a
 callback the other kind holds: replacing it would make the other run's
 steps call the wrong function (and ``mujoco.batch`` raises on a Python
 callback in the middle of a run).
+
+:func:`no_timer` takes MuJoCo's timer callback out while runs step: the
+Python bindings install one (``mjcb_time``, a clock read at every stage of
+every step) that costs a third of the 7-DOF car's step, for profiling
+statistics (``MjData.timer``) that no run here reads.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import functools
+import glob
+import os
 import threading
 from collections.abc import Iterator
 
@@ -29,7 +38,7 @@ import mujoco
 
 from terramech.errors import InputError
 
-__all__ = ["exclusive", "shared"]
+__all__ = ["exclusive", "no_timer", "shared"]
 
 _lock = threading.Lock()
 _shared = {"callback": None, "users": 0, "previous": None}
@@ -95,3 +104,44 @@ def exclusive(callback, owner: str) -> Iterator[None]:
         with _lock:
             mujoco.set_mjcb_control(previous)
             _exclusive["owner"] = None
+
+
+_timer = {"users": 0, "saved": None}
+
+
+@functools.cache
+def _timer_slot() -> ctypes.c_void_p | None:
+    """MuJoCo's ``mjcb_time`` global, or None where the library is not found."""
+    folder = os.path.dirname(mujoco.__file__)
+    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll"):
+        for path in sorted(glob.glob(os.path.join(folder, pattern))):
+            try:
+                return ctypes.c_void_p.in_dll(ctypes.CDLL(path), "mjcb_time")
+            except (OSError, ValueError):
+                continue
+    return None
+
+
+@contextlib.contextmanager
+def no_timer() -> Iterator[None]:
+    """MuJoCo's timer callback out for the block (nested, threads: counted).
+
+    Left alone where a timer of the user's is set (``mujoco.set_mjcb_time``)
+    or the library's global cannot be found. The timers only fill
+    ``MjData.timer``; the physics is the same bit for bit.
+    """
+    slot = _timer_slot()
+    with _lock:
+        mine = slot is not None and mujoco.get_mjcb_time() is None
+        if _timer["users"] == 0 and mine and slot.value:
+            _timer["saved"] = slot.value
+            slot.value = None
+        _timer["users"] += 1
+    try:
+        yield
+    finally:
+        with _lock:
+            _timer["users"] -= 1
+            if _timer["users"] == 0 and _timer["saved"] is not None:
+                slot.value = _timer["saved"]
+                _timer["saved"] = None

@@ -43,6 +43,7 @@ import warnings
 import numpy as np
 
 from terramech.wheel import lookup
+from terramech.wheel.state import VALUE_FIELDS
 
 __all__ = [
     "AVAILABLE",
@@ -85,7 +86,12 @@ if lookup.numba is not None:
     from numba import types
     from numba.extending import intrinsic
 
-    lookup_one = lookup.lookup_one
+    lookup_one, lookup_rows = lookup.lookup_one, lookup.lookup_rows
+    # The fields a step that is not recorded needs: the load, and the warm
+    # start of a direct solve at the next step (rigid sinkage, deflection).
+    _NEEDED = np.array(
+        [VALUE_FIELDS.index(n) for n in ("load", "rigid_sinkage", "deflection")]
+    )
 
     @intrinsic
     def _pointer_at(typingctx, base, offset):
@@ -185,7 +191,7 @@ if lookup.numba is not None:
                 _stop(status, c, k + later, NOT_FINITE)
                 return 0
         row = k if S == 1 else 2 * k + _HALF[stage]
-        heights = numba.carray(_address(ctx[12]), (ctx[11], n, W), np.float64)
+        heights = numba.carray(_address(ctx[12]), (n, ctx[11], W), np.float64)
         radius = numba.carray(_address(ctx[15]), (n,), np.float64)
         base = numba.carray(_address(ctx[16]), (n * W,), np.int64)
         columns = numba.carray(_address(ctx[17]), (F, ctx[18]), np.float64)
@@ -197,15 +203,20 @@ if lookup.numba is not None:
         z = numba.carray(_address(ctx[25]), (n, W), np.float64)
         gaps = numba.carray(_address(ctx[26]), (n, W), np.float64)
         log_gap0, step = fctx[0], fctx[1]
+        recorded = stage == 0 and k % ctx[4] == 0
         n_left = 0
         for w in range(W):
             i = W * c + w
             zi = xipos[bodies[w], 2]
             z[c, w] = zi
-            gi = heights[row, c, w] - (zi - radius[c])
+            gi = heights[c, row, w] - (zi - radius[c])
             gaps[c, w] = gi
-            r = lookup_one(i, gi, base[i], log_gap0, step, ctx[9], columns, ints,
-                           floats, out, codes, flags)  # fmt: skip
+            if recorded:
+                r = lookup_one(i, gi, base[i], log_gap0, step, ctx[9], columns,
+                               ints, floats, out, codes, flags)  # fmt: skip
+            else:  # only what the force and the next warm start need
+                r = lookup_rows(i, gi, base[i], log_gap0, step, ctx[9], columns,
+                                ints, floats, out, codes, flags, _NEEDED)  # fmt: skip
             if r == 2:
                 _stop(status, c, k + later, NOT_FINITE)
                 return 0
@@ -222,7 +233,7 @@ if lookup.numba is not None:
         if n_left:
             status[c, 3] += n_left
             return 1
-        if stage == 0:
+        if recorded:
             qpos = numba.carray(qpos_p, (ctx[6],), np.float64)
             _record(ctx, c, k, qpos, out, codes, flags, z)
         return 0

@@ -52,6 +52,7 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from terramech import callbacks
 from terramech.errors import InputError, check_integer
 from terramech.fields import stack_params
 from terramech.plugin.contact import batch_arrays
@@ -364,7 +365,7 @@ def simulate_copies(
     travel = np.stack([c.run.travel(time) for c in copies])  # (n, T)
     models = _models(copies)
     names = CarModel.of(models[0])
-    with mujoco_warnings() as seen:
+    with mujoco_warnings() as seen, callbacks.no_timer():
         batch = mujoco.batch.Batch(models[0], n, nthread=nthread, persistent=True)
         batch.set_models(models)
         qpos, qvel = batch.bind("qpos"), batch.bind("qvel")
@@ -599,7 +600,7 @@ def _simulate_drive_copies(copies, run, every, nthread, progress) -> CopiesResul
     time = steps * run.timestep
     models = _models(copies)
     names, drive = CarModel.of(models[0]), DriveModel.of(models[0])
-    with mujoco_warnings() as seen:
+    with mujoco_warnings() as seen, callbacks.no_timer():
         batch = mujoco.batch.Batch(models[0], n, nthread=nthread, persistent=True)
         batch.set_models(models)
         qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")

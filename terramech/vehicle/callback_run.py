@@ -102,7 +102,9 @@ class CallbackBatch:
             return np.ascontiguousarray(np.broadcast_to(np.asarray(value, float), n))
 
         keep = {  # every array the callback reads or writes, kept alive here
-            "heights": np.ascontiguousarray(heights, dtype=float),
+            # copy-major: a copy's steps read one run of memory, not one
+            # cache line per step
+            "heights": np.ascontiguousarray(heights.swapaxes(0, 1), dtype=float),
             "bodies": np.asarray(names.wheel_bodies, dtype=np.int64),
             "dofs": np.asarray(names.slide_dofs, dtype=np.int64),
             "radius": per_copy(radius),

@@ -32,6 +32,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from terramech import callbacks
 from terramech.errors import InputError
 from terramech.plugin.contact import (
     WHEEL_KINEMATICS,
@@ -290,7 +291,7 @@ def simulate_drive(
     hook = DriveStep(contact, names, drive, vehicle, views, data.qpos[None],
                      data.qvel[None], data.qfrc_applied[None], recorder)  # fmt: skip
     message = None
-    with mujoco_warnings() as seen:
+    with mujoco_warnings() as seen, callbacks.no_timer():
         for k in range(run.n_steps + 1):
             mujoco.mj_step1(model, data)
             t = k * run.timestep

@@ -294,7 +294,7 @@ def simulate(
     recorder = Recorder(names, 1, run.n_steps + 1, _ALL_FIELDS)
     ruts = track_ruts(vehicle, ground, run, 1)
     hook = _CarStep(CarCoupling(names, vehicle, ground, warm, ruts), data, recorder)
-    with mujoco_warnings() as seen:
+    with mujoco_warnings() as seen, callbacks.no_timer():
         if run.integrator == "euler":
             message = _run_euler(model, data, hook, heights, run.n_steps, seen)
         else:

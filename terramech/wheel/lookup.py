@@ -44,6 +44,7 @@ __all__ = [
     "lookup_numba",
     "lookup_numpy",
     "lookup_one",
+    "lookup_rows",
 ]
 
 _STENCIL = np.arange(4)
@@ -213,6 +214,7 @@ IMPLEMENTATION = "numpy"
 lookup = lookup_numpy
 #: The compiled lookup of one wheel, or None without numba (see below).
 lookup_one = None
+lookup_rows = None
 lookup_numba = None
 
 try:
@@ -223,6 +225,51 @@ except ImportError:  # the optional extra is not installed
 if numba is not None:
 
     @numba.njit(cache=True, nogil=True, inline="always")
+    def _locate(i, gi, b, log_gap0, step, K, ints, floats, codes, flags):
+        """Wheel i's stencil: ``(r, s0, t, mode)``; r as :func:`lookup_one`'s.
+
+        r is 3 where the wheel is off the ground (its fields are zeros).
+        """
+        codes[1, i] = 0
+        flags[1, i] = True
+        if not math.isfinite(gi):
+            flags[0, i] = False
+            return 2, 0, 0.0, 0
+        if not gi > 0.0:  # off the ground
+            codes[0, i] = 0
+            flags[0, i] = True
+            return 3, 0, 0.0, 0
+        pos = math.log(gi)
+        pos -= log_gap0
+        pos /= step
+        if not (pos >= 0.0 and pos < K - 1):
+            flags[0, i] = False
+            return 1, 0, 0.0, 0
+        c = int(pos)
+        cell = b + c
+        if not ints[3, cell]:  # not certified
+            flags[0, i] = False
+            return 1, 0, 0.0, 0
+        fr = pos - c
+        s0, t, md = ints[0, cell], fr + floats[0, cell], ints[1, cell]
+        if gi >= floats[1, cell]:  # above the switch
+            s0, t, md = s0 + 4, fr - 1.0, ints[2, cell]
+        codes[0, i] = md
+        flags[0, i] = True
+        return 0, s0, t, md
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def _row(columns, f, s0, t):
+        """Field f at stencil position t from row s0 (4-point Lagrange)."""
+        bb, cc, d = t - 1.0, t - 2.0, t - 3.0
+        bc, ad = bb * cc, t * d
+        v = columns[f, s0] * (bc * d * (-1.0 / 6.0))
+        v += columns[f, s0 + 1] * (ad * cc * 0.5)
+        v += columns[f, s0 + 2] * (ad * bb * -0.5)
+        v += columns[f, s0 + 3] * (bc * t * (1.0 / 6.0))
+        return v
+
+    @numba.njit(cache=True, nogil=True, inline="always")
     def lookup_one(i, gi, b, log_gap0, step, K, columns, ints, floats, out, codes,
                    flags):  # fmt: skip
         """Wheel i of gap gi, into column i of the outputs (compiled).
@@ -230,48 +277,36 @@ if numba is not None:
         Returns 0 where the table answered, 1 where the gap is left to the
         direct solve, 2 where it is not finite.
         """
-        F = columns.shape[0]
-        codes[1, i] = 0
-        flags[1, i] = True
-        if not math.isfinite(gi):
-            flags[0, i] = False
-            return 2
-        if not gi > 0.0:  # off the ground
-            for f in range(F):
+        r, s0, t, _ = _locate(i, gi, b, log_gap0, step, K, ints, floats, codes,
+                              flags)  # fmt: skip
+        if r == 3:
+            for f in range(columns.shape[0]):
                 out[f, i] = 0.0
-            codes[0, i] = 0
-            flags[0, i] = True
             return 0
-        pos = math.log(gi)
-        pos -= log_gap0
-        pos /= step
-        if not (pos >= 0.0 and pos < K - 1):
-            flags[0, i] = False
-            return 1
-        c = int(pos)
-        cell = b + c
-        if not ints[3, cell]:  # not certified
-            flags[0, i] = False
-            return 1
-        fr = pos - c
-        s0, t, md = ints[0, cell], fr + floats[0, cell], ints[1, cell]
-        if gi >= floats[1, cell]:  # above the switch
-            s0, t, md = s0 + 4, fr - 1.0, ints[2, cell]
-        bb, cc, d = t - 1.0, t - 2.0, t - 3.0
-        bc, ad = bb * cc, t * d
-        w0 = bc * d * (-1.0 / 6.0)
-        w1 = ad * cc * 0.5
-        w2 = ad * bb * -0.5
-        w3 = bc * t * (1.0 / 6.0)
-        for f in range(F):
-            v = columns[f, s0] * w0
-            v += columns[f, s0 + 1] * w1
-            v += columns[f, s0 + 2] * w2
-            v += columns[f, s0 + 3] * w3
-            out[f, i] = v
-        codes[0, i] = md
-        flags[0, i] = True
-        return 0
+        if r == 0:
+            for f in range(columns.shape[0]):
+                out[f, i] = _row(columns, f, s0, t)
+        return r
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def lookup_rows(i, gi, b, log_gap0, step, K, columns, ints, floats, out, codes,
+                    flags, rows):  # fmt: skip
+        """:func:`lookup_one` for the fields ``rows`` only (the others untouched).
+
+        The same arithmetic field by field: a step that needs only some
+        fields (the load, and the warm start's sinkage and deflection) gets
+        them bit for bit as :func:`lookup_one` would.
+        """
+        r, s0, t, _ = _locate(i, gi, b, log_gap0, step, K, ints, floats, codes,
+                              flags)  # fmt: skip
+        if r == 3:
+            for f in rows:
+                out[f, i] = 0.0
+            return 0
+        if r == 0:
+            for f in rows:
+                out[f, i] = _row(columns, f, s0, t)
+        return r
 
     @numba.njit(cache=True, nogil=True)
     def _kernel(g, base, log_gap0, step, K, columns, ints, floats, out, codes,
