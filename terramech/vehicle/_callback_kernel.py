@@ -68,9 +68,14 @@ CTX = (
     "S", "heights", "bodies", "dofs", "radius", "base", "columns", "PK",
     "ints", "ncell", "floats", "out", "codes", "flags", "z", "gaps", "mrf",
     "mrv", "rec_q", "rec_z", "rec_values", "rec_codes", "rec_conv", "status",
-    "warnings", "nwarn", "key", "fctx", "prev_warn",
+    "warnings", "nwarn", "key", "fctx", "prev_warn", "nodes", "J", "NW",
 )  # fmt: skip
-_I = {name: i for i, name in enumerate(CTX)}
+# The slots as constants the compiled code reads (numba freezes globals).
+(_N, _W, _F, _STAGES, _EVERY, _T, _NQ, _NV, _NBODY, _K, _MR, _S, _HEIGHTS, _BODIES,
+ _DOFS, _RADIUS, _BASE, _COLUMNS, _PK, _INTS, _NCELL, _FLOATS, _OUT, _CODES, _FLAGS,
+ _Z, _GAPS, _MRF, _MRV, _REC_Q, _REC_Z, _REC_VALUES, _REC_CODES, _REC_CONV, _STATUS,
+ _WARNINGS, _NWARN, _KEY, _FCTX, _PREV_WARN, _NODES, _J,
+ _NW) = range(len(CTX))  # fmt: skip
 
 #: A copy's row of the ``status`` array: what each column holds.
 STATUS = ("reason", "stop", "last_call", "left")
@@ -134,16 +139,16 @@ if lookup.numba is not None:
 
     @numba.njit(cache=True, nogil=True)
     def _record(ctx, c, k, qpos, out, codes, flags, z):
-        every, T, W, F, nq = ctx[4], ctx[5], ctx[1], ctx[2], ctx[6]
+        every, T, W, F, nq = ctx[_EVERY], ctx[_T], ctx[_W], ctx[_F], ctx[_NQ]
         if k % every != 0 or k // every >= T:
             return
         s = k // every
-        n = ctx[0]
-        rec_q = numba.carray(_address(ctx[29]), (n, T, nq), np.float64)
-        rec_z = numba.carray(_address(ctx[30]), (n, T, W), np.float64)
-        rec_v = numba.carray(_address(ctx[31]), (n, T, F, W), np.float64)
-        rec_c = numba.carray(_address(ctx[32]), (n, T, 2, W), np.int8)
-        rec_k = numba.carray(_address(ctx[33]), (n, T, W), np.bool_)
+        n = ctx[_N]
+        rec_q = numba.carray(_address(ctx[_REC_Q]), (n, T, nq), np.float64)
+        rec_z = numba.carray(_address(ctx[_REC_Z]), (n, T, W), np.float64)
+        rec_v = numba.carray(_address(ctx[_REC_VALUES]), (n, T, F, W), np.float64)
+        rec_c = numba.carray(_address(ctx[_REC_CODES]), (n, T, 2, W), np.int8)
+        rec_k = numba.carray(_address(ctx[_REC_CONV]), (n, T, W), np.bool_)
         for q in range(nq):
             rec_q[c, s, q] = qpos[q]
         for w in range(W):
@@ -161,49 +166,50 @@ if lookup.numba is not None:
         c = int(ud[1])
         j = int(ud[3])
         ud[3] = j + 1
-        n, W, F, S = ctx[0], ctx[1], ctx[2], ctx[3]
-        status = numba.carray(_address(ctx[34]), (n, 4), np.int64)
+        n, W, F, S = ctx[_N], ctx[_W], ctx[_F], ctx[_STAGES]
+        status = numba.carray(_address(ctx[_STATUS]), (n, 4), np.int64)
         if status[c, 0] != RUNNING:
             return 0
         status[c, 2] = j
         k = j // S
         stage = j - k * S
         later = 1 if stage > 0 else 0
-        nwarn = ctx[36]
+        nwarn = ctx[_NWARN]
         warn = numba.carray(warn_p, (nwarn, 2), np.int32)
-        prev = numba.carray(_address(ctx[39]), (n, nwarn), np.int32)
+        prev = numba.carray(_address(ctx[_PREV_WARN]), (n, nwarn), np.int32)
         for w in range(nwarn):
             if warn[w, 1] != prev[c, w]:
-                snap = numba.carray(_address(ctx[35]), (n, nwarn, 2), np.int32)
+                snap = numba.carray(_address(ctx[_WARNINGS]), (n, nwarn, 2), np.int32)
                 for v in range(nwarn):
                     snap[c, v, 0] = warn[v, 0]
                     snap[c, v, 1] = warn[v, 1]
                 _stop(status, c, k + later, WARNED)
                 return 0
-        nv, nbody = ctx[7], ctx[8]
+        nv, nbody = ctx[_NV], ctx[_NBODY]
         qvel = numba.carray(qvel_p, (nv,), np.float64)
         xipos = numba.carray(xipos_p, (nbody, 3), np.float64)
         xfrc = numba.carray(xfrc_p, (nbody, 6), np.float64)
-        bodies = numba.carray(_address(ctx[13]), (W,), np.int64)
-        dofs = numba.carray(_address(ctx[14]), (W,), np.int64)
+        bodies = numba.carray(_address(ctx[_BODIES]), (W,), np.int64)
+        dofs = numba.carray(_address(ctx[_DOFS]), (W,), np.int64)
         for w in range(W):
             if not math.isfinite(qvel[dofs[w]]):
                 _stop(status, c, k + later, NOT_FINITE)
                 return 0
         row = k if S == 1 else 2 * k + _HALF[stage]
-        heights = numba.carray(_address(ctx[12]), (n, ctx[11], W), np.float64)
-        radius = numba.carray(_address(ctx[15]), (n,), np.float64)
-        base = numba.carray(_address(ctx[16]), (n * W,), np.int64)
-        columns = numba.carray(_address(ctx[17]), (F, ctx[18]), np.float64)
-        ints = numba.carray(_address(ctx[19]), (4, ctx[20]), np.int64)
-        floats = numba.carray(_address(ctx[21]), (2, ctx[20]), np.float64)
-        out = numba.carray(_address(ctx[22]), (F, n * W), np.float64)
-        codes = numba.carray(_address(ctx[23]), (2, n * W), np.int8)
-        flags = numba.carray(_address(ctx[24]), (2, n * W), np.bool_)
-        z = numba.carray(_address(ctx[25]), (n, W), np.float64)
-        gaps = numba.carray(_address(ctx[26]), (n, W), np.float64)
-        log_gap0, step = fctx[0], fctx[1]
-        recorded = stage == 0 and k % ctx[4] == 0
+        heights = numba.carray(_address(ctx[_HEIGHTS]), (n, ctx[_S], W), np.float64)
+        radius = numba.carray(_address(ctx[_RADIUS]), (n,), np.float64)
+        base = numba.carray(_address(ctx[_BASE]), (n * W,), np.int64)
+        columns = numba.carray(_address(ctx[_COLUMNS]), (F, ctx[_PK]), np.float64)
+        ints = numba.carray(_address(ctx[_INTS]), (5, ctx[_NCELL]), np.int64)
+        floats = numba.carray(_address(ctx[_FLOATS]), (2, ctx[_NCELL]), np.float64)
+        nodes = numba.carray(_address(ctx[_NODES]), (ctx[_J], 2, ctx[_NW]), np.float64)
+        out = numba.carray(_address(ctx[_OUT]), (F, n * W), np.float64)
+        codes = numba.carray(_address(ctx[_CODES]), (2, n * W), np.int8)
+        flags = numba.carray(_address(ctx[_FLAGS]), (2, n * W), np.bool_)
+        z = numba.carray(_address(ctx[_Z]), (n, W), np.float64)
+        gaps = numba.carray(_address(ctx[_GAPS]), (n, W), np.float64)
+        log_gap0, step = fctx[_N], fctx[_W]
+        recorded = stage == 0 and k % ctx[_EVERY] == 0
         n_left = 0
         for w in range(W):
             i = W * c + w
@@ -212,11 +218,12 @@ if lookup.numba is not None:
             gi = heights[c, row, w] - (zi - radius[c])
             gaps[c, w] = gi
             if recorded:
-                r = lookup_one(i, gi, base[i], log_gap0, step, ctx[9], columns,
-                               ints, floats, out, codes, flags)  # fmt: skip
+                r = lookup_one(i, gi, base[i], log_gap0, step, ctx[_K], columns,
+                               ints, floats, nodes, out, codes, flags)  # fmt: skip
             else:  # only what the force and the next warm start need
-                r = lookup_rows(i, gi, base[i], log_gap0, step, ctx[9], columns,
-                                ints, floats, out, codes, flags, _NEEDED)  # fmt: skip
+                r = lookup_rows(i, gi, base[i], log_gap0, step, ctx[_K], columns,
+                                ints, floats, nodes, out, codes, flags,
+                                _NEEDED)  # fmt: skip
             if r == 2:
                 _stop(status, c, k + later, NOT_FINITE)
                 return 0
@@ -224,17 +231,17 @@ if lookup.numba is not None:
                 n_left += 1
             else:
                 xfrc[bodies[w], 2] = out[0, i]
-        if ctx[10]:
+        if ctx[_MR]:
             qfrc = numba.carray(qfrc_p, (nv,), np.float64)
-            mrf = numba.carray(_address(ctx[27]), (n,), np.float64)
-            mrv = numba.carray(_address(ctx[28]), (n,), np.float64)
+            mrf = numba.carray(_address(ctx[_MRF]), (n,), np.float64)
+            mrv = numba.carray(_address(ctx[_MRV]), (n,), np.float64)
             for w in range(W):
                 qfrc[dofs[w]] = -(mrf[c] * math.tanh(qvel[dofs[w]] / mrv[c]))
         if n_left:
             status[c, 3] += n_left
             return 1
         if recorded:
-            qpos = numba.carray(qpos_p, (ctx[6],), np.float64)
+            qpos = numba.carray(qpos_p, (ctx[_NQ],), np.float64)
             _record(ctx, c, k, qpos, out, codes, flags, z)
         return 0
 
@@ -243,24 +250,24 @@ if lookup.numba is not None:
         """Write the loads Python solved; stop the copy where it failed."""
         c = int(ud[1])
         j = int(ud[3]) - 1
-        n, W, F, S = ctx[0], ctx[1], ctx[2], ctx[3]
-        status = numba.carray(_address(ctx[34]), (n, 4), np.int64)
+        n, W, F, S = ctx[_N], ctx[_W], ctx[_F], ctx[_STAGES]
+        status = numba.carray(_address(ctx[_STATUS]), (n, 4), np.int64)
         k = j // S
         stage = j - k * S
         if solved != 0:
             reason = FAILED if solved == 1 else ERROR
             _stop(status, c, k + (1 if stage > 0 else 0), reason)
             return
-        xfrc = numba.carray(xfrc_p, (ctx[8], 6), np.float64)
-        bodies = numba.carray(_address(ctx[13]), (W,), np.int64)
-        out = numba.carray(_address(ctx[22]), (F, n * W), np.float64)
-        codes = numba.carray(_address(ctx[23]), (2, n * W), np.int8)
-        flags = numba.carray(_address(ctx[24]), (2, n * W), np.bool_)
-        z = numba.carray(_address(ctx[25]), (n, W), np.float64)
+        xfrc = numba.carray(xfrc_p, (ctx[_NBODY], 6), np.float64)
+        bodies = numba.carray(_address(ctx[_BODIES]), (W,), np.int64)
+        out = numba.carray(_address(ctx[_OUT]), (F, n * W), np.float64)
+        codes = numba.carray(_address(ctx[_CODES]), (2, n * W), np.int8)
+        flags = numba.carray(_address(ctx[_FLAGS]), (2, n * W), np.bool_)
+        z = numba.carray(_address(ctx[_Z]), (n, W), np.float64)
         for w in range(W):
             xfrc[bodies[w], 2] = out[0, W * c + w]
         if stage == 0:
-            qpos = numba.carray(qpos_p, (ctx[6],), np.float64)
+            qpos = numba.carray(qpos_p, (ctx[_NQ],), np.float64)
             _record(ctx, c, k, qpos, out, codes, flags, z)
 
     #: The Python side of each batch's context, by key (object mode reads it).
@@ -304,14 +311,14 @@ if lookup.numba is not None:
             if ud[0] != MAGIC:
                 return
             ctx = numba.carray(_address(int(ud[2])), (len(CTX),), np.int64)
-            fctx = numba.carray(_address(ctx[38]), (2,), np.float64)
+            fctx = numba.carray(_address(ctx[_FCTX]), (2,), np.float64)
             qpos_p, xipos_p = _pointer_at(d, qpos_o), _pointer_at(d, xipos_o)
             xfrc_p, qvel_p = _pointer_at(d, xfrc_o), _pointer_at(d, qvel_o)
             qfrc_p, warn_p = _pointer_at(d, qfrc_o), _offset(d, warn_o)
             left = _step_copy(ud, ctx, fctx, qpos_p, qvel_p, xipos_p, xfrc_p,
                               qfrc_p, warn_p)  # fmt: skip
             if left:
-                solved = _python(ctx[37], int(ud[1]))
+                solved = _python(ctx[_KEY], int(ud[1]))
                 _after_python(ud, ctx, qpos_p, xipos_p, xfrc_p, solved)
 
         with warnings.catch_warnings():  # object mode "won't allow parallel

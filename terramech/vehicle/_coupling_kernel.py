@@ -36,7 +36,7 @@ if lookup.numba is not None:
 
     @numba.njit(cache=True, nogil=True)
     def _couple_kernel(xipos, bodies, qvel, dofs, h, radius, base, log_gap0,
-                       step, K, columns, ints, floats, xfrc, z, out, codes,
+                       step, K, columns, ints, floats, nodes, xfrc, z, out, codes,
                        flags):  # fmt: skip
         n, W = h.shape
         for c in range(n):
@@ -51,7 +51,7 @@ if lookup.numba is not None:
                 z[c, w] = zi
                 gi = h[c, w] - (zi - radius[c])
                 r = lookup_one(i, gi, base[i], log_gap0, step, K, columns, ints,
-                               floats, out, codes, flags)  # fmt: skip
+                               floats, nodes, out, codes, flags)  # fmt: skip
                 n_left += r != 0
                 n_nonfinite += r == 2
                 if r == 0:
@@ -94,7 +94,8 @@ if lookup.numba is not None:
         flags = np.zeros((2, m), dtype=bool)
         n_left, n_nonfinite = _couple_kernel(
             xipos, bodies, qvel, dofs, h, radius, base, log_gap0, step,
-            cells.n_points, columns, cells.ints, cells.floats, xfrc, z, out,
+            cells.n_points, columns, cells.ints, cells.floats, cells.nodes, xfrc, z,
+            out,
             codes, flags,
         )  # fmt: skip
         return z, out, codes, flags, n_left, n_nonfinite

@@ -112,6 +112,10 @@ class CallbackBatch:
             "columns": np.ascontiguousarray(columns),
             "ints": np.ascontiguousarray(cells.ints),
             "floats": np.ascontiguousarray(cells.floats),
+            # at least one row: an empty array's address is not one to read
+            "nodes": np.ascontiguousarray(
+                cells.nodes if cells.nodes.shape[0] else np.zeros((1, 2, 8 + F))
+            ),
             "out": np.zeros((F, n * W)),
             "codes": np.zeros((2, n * W), dtype=np.int8),
             "flags": np.ones((2, n * W), dtype=bool),
@@ -137,6 +141,7 @@ class CallbackBatch:
             "T": n_samples, "nq": model.nq, "nv": model.nv, "nbody": model.nbody,
             "K": cells.n_points, "mr": int(mr), "S": S, "PK": columns.shape[1],
             "ncell": cells.ints.shape[1], "nwarn": warnings.shape[1], "key": self.key,
+            "J": max(1, cells.nodes.shape[0]), "NW": 8 + F,
         }  # fmt: skip
         ctx = np.zeros(len(kernel.CTX), dtype=np.int64)
         for i, name in enumerate(kernel.CTX):

@@ -433,7 +433,6 @@ class CarCoupling:
         return step
 
 
-
 def slide_force(vehicle: Vehicle, rate: np.ndarray) -> np.ndarray:
     """The MR damper's ``-F_mr tanh(du/dt / v_mr)`` on the slides [N], (n, 4).
 

@@ -142,13 +142,15 @@ def _stencils(mode: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return offset, good
 
 
-def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple[np.ndarray, np.ndarray]:
+def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple:
     """Locate the gap of each change of mode inside a cell, by bisection.
 
     Returns:
-        switch (P, K - 1): the gap [m] of the change (NaN where none), and
-        whether each switch cell has four sound points of its own mode on
-        either side to extrapolate from.
+        switch (P, K - 1): the gap [m] of the change (NaN where none);
+        whether each switch cell has three sound points of its own mode on
+        either side (its two cubics run through them and the switch); and
+        (J, 2, F) the fields at each of the J switches (flat order), from
+        below and from above.
     """
     P, K = mode.shape
     switch = np.full((P, K - 1), np.nan)
@@ -156,14 +158,13 @@ def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple[np.ndarray, np.ndar
     sound = ok[:, :-1] & ok[:, 1:]
     p, c = np.nonzero(sound & (mode[:, :-1] != mode[:, 1:]))
     if p.size == 0:
-        return switch, fits
+        return switch, fits, np.zeros((0, 2, len(_FIELDS)))
     same = (mode[:, :-1] == mode[:, 1:]) & sound
     below = (
-        (c >= 3) & same[p, np.clip(c - 3, 0, K - 2)] & same[p, np.clip(c - 2, 0, K - 2)]
+        (c >= 2) & same[p, np.clip(c - 2, 0, K - 2)] & same[p, np.clip(c - 1, 0, K - 2)]
     )
-    below &= same[p, np.clip(c - 1, 0, K - 2)]
-    above = (c + 4 <= K - 1) & same[p, np.clip(c + 1, 0, K - 2)]
-    above &= same[p, np.clip(c + 2, 0, K - 2)] & same[p, np.clip(c + 3, 0, K - 2)]
+    above = (c + 3 <= K - 1) & same[p, np.clip(c + 1, 0, K - 2)]
+    above &= same[p, np.clip(c + 2, 0, K - 2)]
     lo, hi = np.log(grid[c]), np.log(grid[c + 1])
     sub_tire = Tire(**{n: np.asarray(getattr(tire, n))[p, 0] for n in _TIRE})
     sub_soil = Soil(
@@ -177,7 +178,11 @@ def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple[np.ndarray, np.ndar
         lo, hi = np.where(stays, mid, lo), np.where(stays, hi, mid)
     switch[p, c] = np.exp(hi)
     fits[p, c] = below & above
-    return switch, fits
+    sides = [
+        solve_gap(np.exp(x), sub_tire, sub_soil, k1[p, 0], rtol=rtol) for x in (lo, hi)
+    ]
+    at = np.stack([np.stack([getattr(st, f) for f in _FIELDS], -1) for st in sides], 1)
+    return switch, fits, at
 
 
 @dataclass(frozen=True)
@@ -221,8 +226,10 @@ class WheelTable:
         offset: (P, K - 1) first stencil point of cell k relative to k: -1
             (centred), or 0 or -2 next to a change of mode.
         switch: (P, K - 1) the gap [m] where the mode changes inside cell k
-            (NaN where it does not); such a cell extrapolates each side's
-            branch from its own four points.
+            (NaN where it does not); such a cell interpolates each side's
+            branch through three of its own grid points and the switch.
+        switch_values: (J, 2, F) the fields at each switch (flat order of
+            the switch cells), from below and from above.
         sound: (P, K - 1) whether both ends of cell k converged with status
             OK (only those cells start the direct solves).
         rtol: the load tolerance of the solves.
@@ -243,6 +250,7 @@ class WheelTable:
     good: np.ndarray
     offset: np.ndarray
     switch: np.ndarray
+    switch_values: np.ndarray
     sound: np.ndarray
     rtol: float
     cells: Cells = field(init=False, repr=False)
@@ -250,7 +258,10 @@ class WheelTable:
     _bases: dict = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
-        cells = Cells.of(self.mode, self.offset, self.switch, self.good)
+        cells = Cells.of(
+            self.mode, self.offset, self.switch, self.good, self.switch_values,
+            self.log_gap0, self.step,
+        )  # fmt: skip
         object.__setattr__(self, "cells", cells)
         F = self.values.shape[-1]
         columns = np.moveaxis(self.values, -1, 0).reshape(F, -1)  # a view if built
@@ -328,7 +339,7 @@ class WheelTable:
         mode = np.asarray(state.mode)
         ok = np.asarray(state.converged) & (np.asarray(state.status) == Status.OK)
         offset, good = _stencils(mode, ok)
-        switch, sw_good = _switches(
+        switch, sw_good, switch_values = _switches(
             mode, ok, gaps[0], sets_tire, sets_soil, k1_sets, tight
         )
         good = np.where(np.isnan(switch), good, sw_good)
@@ -337,7 +348,7 @@ class WheelTable:
         # cell whose interpolant misses the direct solve there by more than
         # CELL_RTOL (or gets the mode wrong) is solved directly. The check
         # runs the lookup that solve runs.
-        cells = Cells.of(mode, offset, switch, good)
+        cells = Cells.of(mode, offset, switch, good, switch_values, log0, step)
         flat_columns = columns.reshape(len(_FIELDS), -1)
         n_cells = int(points) - 1
         log_lo = log0 + step * np.broadcast_to(np.arange(n_cells), good.shape)
@@ -371,7 +382,8 @@ class WheelTable:
             )
             good &= fits.reshape(good.shape)
         sound = ok[:, :-1] & ok[:, 1:]
-        for array in (columns, mode, good, offset, switch, sound, set_index):
+        for array in (columns, mode, good, offset, switch, sound, set_index,
+                      switch_values):  # fmt: skip
             array.setflags(write=False)
         return cls(
             tire=sets_tire,
@@ -386,6 +398,7 @@ class WheelTable:
             good=good,
             offset=offset,
             switch=switch,
+            switch_values=switch_values,
             sound=sound,
             rtol=rtol,
         )

@@ -28,6 +28,7 @@ from terramech.vehicle.run import Run, run_heightfield
 from terramech.vehicle.simulate import simulate
 from terramech.vehicle.terrain import Sinusoidal
 from terramech.wheel.ground import SoilGround
+from terramech.wheel.soil import Soil
 from terramech.wheel.table import WheelTable
 
 pytestmark = pytest.mark.skipif(not kernel.AVAILABLE, reason="needs numba")
@@ -71,7 +72,7 @@ def test_the_mr_damper_in_c_is_the_python_loop():
 
 
 def test_the_wheels_the_table_leaves_are_solved_as_in_the_loop(monkeypatch):
-    """Heavy cargo on dry soil: from step 214 on, some steps leave a wheel.
+    """4 t of cargo on dry soil: some steps leave a wheel to the direct solve.
 
     Python solves them inside the callback, one copy's wheels at a time, with
     the last step's states as the warm start: the same numbers as the loop.
@@ -84,19 +85,19 @@ def test_the_wheels_the_table_leaves_are_solved_as_in_the_loop(monkeypatch):
         return complete(self, gap, values, codes, flags, warm_start, base)
 
     monkeypatch.setattr(WheelTable, "complete", counting)
-    heavy, run = Vehicle(cargo_mass=2000.0), Run(duration=0.3)
-    from terramech.wheel.soil import Soil
-
+    run = Run(duration=0.3, speed=20.0)
     copies = [
-        Copy(HF, heavy, SoilGround(soil=Soil.michigan_sandy_loam(m)), run)
-        for m in (0.827, 15.0)
-    ]
+        Copy(HF, Vehicle(cargo_mass=m), SoilGround(soil=Soil.michigan_sandy_loam(0.0)),
+             run)
+        for m in (4000.0, 2000.0)
+    ]  # fmt: skip
     loop = simulate_copies(copies, every=3, compiled=False)
     n_loop, left[:] = sum(left), []
     in_c = simulate_copies(copies, every=3, nthread=2)
-    assert sum(left) == n_loop >= 10  # the same wheel-steps, one copy at a time
+    assert sum(left) == n_loop >= 50  # the same wheel-steps, one copy at a time
     assert max(left) <= 4
     _equal(loop, in_c)
+    assert in_c.complete.all()
 
 
 @pytest.mark.parametrize("damper", ["linear", "mr"])

@@ -75,6 +75,31 @@ def test_the_switch_is_located_and_both_sides_interpolated():
     assert_close_to_direct(tabled, direct)
 
 
+def test_a_switch_near_a_cells_end_is_interpolated_through_the_switch():
+    """Dry soil: the switch sits 3 % into its cell (gap 0.2075 m).
+
+    Extrapolating the flexible branch from the four points above across most
+    of the cell missed by more than the certification allows (the deflection
+    grows from zero at the switch), so every wheel there went to the direct
+    solve: a heavy car rests right there. Each side's cubic now runs through
+    the switch itself.
+    """
+    soil, tire = Soil.michigan_sandy_loam(0.827), Tire()
+    table = WheelTable.build(tire, soil, K1)
+    ((p, c),) = np.argwhere(~np.isnan(table.switch))
+    g_s = table.switch[p, c]
+    lo = np.exp(table.log_gap0 + table.step * c)
+    assert 0.01 < np.log(g_s / lo) / table.step < 0.1  # near the lower end
+    assert table.good[p, c]
+    gaps = np.exp(np.log(lo) + table.step * np.linspace(0.001, 0.999, 200))
+    assert_close_to_direct(table.solve(gaps), solve_gap(gaps, tire, soil, K1))
+    # The two cubics meet at the switch (the response is continuous there).
+    below, above = table.solve(g_s * (1 - 1e-12)), table.solve(g_s * (1 + 1e-12))
+    assert (below.mode, above.mode) == (Mode.RIGID, Mode.FLEXIBLE)
+    assert abs(above.load - below.load) <= 1e-8 * below.load
+    assert abs(above.sinkage - below.sinkage) <= 1e-9
+
+
 def test_outside_the_grid_the_direct_solve_answers_exactly():
     soil, tire = Soil.michigan_sandy_loam(15.0), Tire()
     table = WheelTable.build(tire, soil, K1, max_gap=0.05)
