@@ -75,7 +75,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from terramech import Soil, Tire, solve_gap
+from terramech import Soil, Tire, callbacks, solve_gap
 from terramech.study.compare import dof_errors
 from terramech.vehicle.batch import Copy, simulate_copies
 from terramech.vehicle.model import load_model
@@ -558,13 +558,23 @@ def bench_dask(nodes: int, duration: float, workers: int) -> dict[str, float]:
     }
 
 
+#: The study default's output interval at 1 ms: what studies record.
+STUDY_EVERY = 10
+
+
 def bench_floor(n: int, duration: float, repeats: int) -> dict[str, float]:
     """Figure 10: the coupled runs against MuJoCo's own batch step in C.
 
-    Each figure is the best of ``repeats`` (other work on a shared machine
-    only adds time). The floor steps the same batch of copies (the heavy
-    car on its heightfield) for the whole run in one ``Batch.step(nstep=)``
-    call: MuJoCo alone, no Python per step, no soil.
+    Each figure is the best of ``repeats`` interleaved repeats (other work
+    on a shared machine only adds time). The floor steps the same batch of
+    copies (the heavy car on its heightfield) for the whole run in one
+    ``Batch.step(nstep=)`` call: MuJoCo alone, no Python per step, no soil,
+    with MuJoCo's timer callback off as the coupled runs have it
+    (:func:`terramech.callbacks.no_timer`); ``floor_timed_*`` is the same
+    floor as the Python bindings step it by default, their timer on.
+    The coupled runs (``simulate_copies``, setup counted) record every 10
+    steps, a study's default output interval (``coupled_every_step_*``:
+    every step); ``loop_over_floor`` is the Python loop of the same batch.
     """
     run = Run(speed=20.0, duration=duration)
     copies = _copies(n, run)
@@ -580,19 +590,265 @@ def bench_floor(n: int, duration: float, repeats: int) -> dict[str, float]:
         t = time.perf_counter() - start
         best[name] = min(best.get(name, math.inf), t)
 
-    for _ in range(repeats):
+    def floor(timer: bool) -> None:
         batch = mujoco.batch.Batch(model, n, nthread=1, persistent=True)
         batch.forward()
-        time_it("floor", lambda b=batch: b.step(nstep=run.n_steps))
-        time_it("coupled", lambda: simulate_copies(copies))
-        time_it("threads", lambda: simulate_copies(copies, nthread=threads))
+        if timer:
+            time_it("floor_timed", lambda: batch.step(nstep=run.n_steps))
+        else:
+            with callbacks.no_timer():
+                time_it("floor", lambda: batch.step(nstep=run.n_steps))
+
+    for _ in range(repeats):
+        floor(False)
+        floor(True)
+        time_it("coupled", lambda: simulate_copies(copies, every=STUDY_EVERY))
+        time_it("every", lambda: simulate_copies(copies))
+        time_it(
+            "threads",
+            lambda: simulate_copies(copies, every=STUDY_EVERY, nthread=threads),
+        )
+        time_it(
+            "loop", lambda: simulate_copies(copies, every=STUDY_EVERY, compiled=False)
+        )
     steps = run.n_steps * n
     return {
         "floor_us_per_copy_step": best["floor"] / steps * 1e6,
+        "floor_timed_us_per_copy_step": best["floor_timed"] / steps * 1e6,
+        "bindings_timer_share": 1.0 - best["floor"] / best["floor_timed"],
         "floor_coupled_us_per_copy_step": best["coupled"] / steps * 1e6,
         "coupled_over_floor": best["coupled"] / best["floor"],
+        "coupled_over_timed_floor": best["coupled"] / best["floor_timed"],
+        "coupled_every_step_over_floor": best["every"] / best["floor"],
+        "loop_over_floor": best["loop"] / best["floor"],
         "coupled_threads": threads,
         "coupled_thread_speedup": best["coupled"] / best["threads"],
+    }
+
+
+_MC_STUDY = """[vehicle]
+cargo_mass = 2000
+[run]
+speed = 20
+duration = {duration}
+[uncertainty]
+method = "montecarlo"
+samples = {samples}
+seed = 0
+[[uncertainty.parameter]]
+name = "soil.moisture"
+distribution = "uniform"
+low = 0.0
+high = 30.0
+"""
+
+
+def bench_mc(samples: int, duration: float, repeats: int) -> dict[str, float]:
+    """Figure 11: a Monte Carlo study, everything included, against the floor.
+
+    Set C heavy cargo at 20 m/s, moisture uniform on [0, 30] %, ``samples``
+    runs of ``duration`` s at 1 ms on one thread: parsing, the nodes' setup,
+    stepping, recording, the statistics and writing ``results.nc`` and
+    ``summary.json`` (no plots), against MuJoCo's floor for the same number
+    of copy-steps (:func:`bench_floor`'s, 64 copies, timer off), best of
+    ``repeats`` for each; each repeat builds its wheel tables afresh. The
+    projection for a 16-core machine assumes the cores scale (processes,
+    one study chunk each).
+    """
+    import tempfile
+
+    from terramech.scenario import parse_scenario
+    from terramech.study.runner import run_study
+    from terramech.study.write import write_study
+    from terramech.wheel import table as table_module
+
+    scenario = parse_scenario(_MC_STUDY.format(duration=duration, samples=samples))
+    nodes = samples + 1  # and the deterministic run
+    copy_steps = nodes * scenario.run.n_steps
+    run = Run(speed=20.0, duration=duration)
+    copies = _copies(64, run)
+    model = load_model(HEAVY, copies[0].heightfield)
+    model.opt.timestep = run.timestep
+    best = {"study": math.inf, "floor": math.inf}
+    for _ in range(repeats):
+        # Every repeat builds its wheel tables, as a fresh study does (the
+        # in-memory cache would hand the second repeat the first's).
+        table_module._CACHE.clear()
+        with tempfile.TemporaryDirectory() as out:
+            start = time.perf_counter()
+            scenario = parse_scenario(
+                _MC_STUDY.format(duration=duration, samples=samples)
+            )
+            write_study(out, run_study(scenario))
+            best["study"] = min(best["study"], time.perf_counter() - start)
+        batch = mujoco.batch.Batch(model, 64, nthread=1, persistent=True)
+        batch.forward()
+        with callbacks.no_timer():
+            start = time.perf_counter()
+            batch.step(nstep=run.n_steps)
+            best["floor"] = min(best["floor"], time.perf_counter() - start)
+    floor = best["floor"] / (64 * run.n_steps)
+    per_run_s = best["study"] / samples
+    per_hour = 3600.0 / per_run_s
+    return {
+        "mc_samples": samples,
+        "mc_duration_s": duration,
+        "mc_wall_s": best["study"],
+        "mc_us_per_copy_step": best["study"] / copy_steps * 1e6,
+        "mc_runs_per_core_hour": per_hour,
+        "mc_over_floor": best["study"] / copy_steps / floor,
+        "mc_million_minutes_16_cores": 1e6 / (16 * per_hour) * 60.0,
+    }
+
+
+_RK4_STUDY = """[vehicle]
+cargo_mass = 2000
+[run]
+speed = 20
+duration = {duration}
+timestep = {timestep}
+integrator = "{integrator}"
+[uncertainty]
+method = "montecarlo"
+samples = 63
+seed = 0
+[[uncertainty.parameter]]
+name = "soil.moisture"
+distribution = "uniform"
+low = 0.0
+high = 30.0
+"""
+#: The Euler steps tried for the one as accurate as RK4 at 5 ms [s].
+_EULER_STEPS = (1e-3, 5e-4, 2e-4, 1e-4, 5e-5, 2.5e-5, 1e-5)
+
+
+def _study_error(result, reference) -> float:
+    """The worst node's largest DOF error, over that node's peak-to-peak."""
+    worst = 0.0
+    for name in ("heave", "pitch", "roll", "bounce"):
+        a, b = np.asarray(result.raw[name]), np.asarray(reference.raw[name])
+        error = np.max(np.abs(a - b), axis=1)
+        span = np.maximum(np.ptp(b, axis=1), 1e-12)
+        worst = max(worst, float(np.max(error / span)))
+    return worst
+
+
+def bench_rk4(duration: float, repeats: int) -> dict[str, float]:
+    """Figure 12: a 64-node study at RK4 5 ms against Euler, at equal accuracy.
+
+    63 Monte Carlo nodes and the deterministic run (Set C heavy cargo,
+    moisture uniform on [0, 30] %), recorded every 10 ms. Each study's
+    accuracy is its worst node's largest DOF error over that node's
+    peak-to-peak, against RK4 at 0.5 ms (converged: RK4 at 2.5 ms is
+    within a quarter of 5 ms's error of it). Wall times are the best of
+    ``repeats``; Euler at equal accuracy is the largest step of
+    :data:`_EULER_STEPS` at least as accurate as RK4 at 5 ms, run once.
+    """
+    from terramech.scenario import parse_scenario
+    from terramech.study.runner import run_study
+
+    def study(integrator: str, timestep: float):
+        scenario = parse_scenario(
+            _RK4_STUDY.format(
+                duration=duration, timestep=timestep, integrator=integrator
+            )
+        )
+        start = time.perf_counter()
+        result = run_study(scenario)
+        return time.perf_counter() - start, result
+
+    _, reference = study("rk4", 5e-4)
+    best = {"rk4": math.inf, "euler": math.inf}
+    errors = {}
+    for _ in range(repeats):
+        for name, timestep in (("rk4", 5e-3), ("euler", 1e-3)):
+            wall, result = study(name, timestep)
+            best[name] = min(best[name], wall)
+            errors[name] = _study_error(result, reference)
+    equal = equal_wall = equal_error = None
+    for timestep in _EULER_STEPS:
+        wall, result = study("euler", timestep)
+        error = _study_error(result, reference)
+        if error <= errors["rk4"]:
+            equal, equal_wall, equal_error = timestep, wall, error
+            break
+    return {
+        "study_rk4_duration_s": duration,
+        "study_rk4_wall_s": best["rk4"],
+        "study_euler_wall_s": best["euler"],
+        "study_rk4_error": errors["rk4"],
+        "study_euler_error": errors["euler"],
+        "study_rk4_speedup_vs_euler": best["euler"] / best["rk4"],
+        "study_euler_equal_step_s": equal,
+        "study_euler_equal_error": equal_error,
+        "study_euler_equal_wall_s": equal_wall,
+        "study_rk4_speedup_equal_accuracy": (
+            None if equal_wall is None else equal_wall / best["rk4"]
+        ),
+    }
+
+
+_STARTUP_PROBE = """
+import time
+start = time.perf_counter()
+import sys, tempfile
+from terramech.cli import runs
+from terramech.vehicle import simulate as sim
+marks = {"loop": 0.0, "plots": 0.0}
+def timed(name, func):
+    def wrapper(*args, **kw):
+        t = time.perf_counter()
+        try:
+            return func(*args, **kw)
+        finally:
+            marks[name] += time.perf_counter() - t
+    return wrapper
+sim._run_euler = timed("loop", sim._run_euler)
+import terramech.viz.plots as plots
+plots.plot_run = timed("plots", plots.plot_run)
+from terramech.cli.main import main
+with tempfile.TemporaryDirectory() as out:
+    code = main(["run", sys.argv[1], "--out", out, "--quiet"])
+total = time.perf_counter() - start
+print(total, marks["loop"], marks["plots"], code)
+"""
+
+_STARTUP_SCENARIO = "[run]\nduration = 0.1\nspeed = 20\n"
+
+
+def bench_startup(repeats: int) -> dict[str, float]:
+    """Figure 13: ``terramech run`` of a 0.1 s run, outside its step loop.
+
+    A fresh process each time (its interpreter start measured from outside):
+    everything but the step loop and the plots: imports, the scenario, the
+    table, the model, the rest state, writing ``results.nc`` and
+    ``summary.json``. The plots are reported apart. Best of ``repeats``.
+    """
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "short.toml"
+        path.write_text(_STARTUP_SCENARIO)
+        best = None
+        for _ in range(repeats):
+            start = time.perf_counter()
+            out = subprocess.run(
+                [sys.executable, "-c", _STARTUP_PROBE, str(path)],
+                capture_output=True, text=True, check=True, timeout=600,
+            )  # fmt: skip
+            wall = time.perf_counter() - start
+            _, loop, plots, code = out.stdout.split()[-4:]
+            if code != "0":
+                raise RuntimeError(f"terramech run failed: {out.stdout}{out.stderr}")
+            row = (wall - float(loop) - float(plots), float(loop), float(plots), wall)
+            if best is None or row[0] < best[0]:
+                best = row
+    outside, loop, plots, wall = best
+    return {
+        "startup_s": outside,
+        "startup_loop_s": loop,
+        "startup_plots_s": plots,
+        "startup_wall_s": wall,
     }
 
 
@@ -693,11 +949,37 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
 
     seconds = 1.0 if quick else 5.0
     print(f"10. coupled runs against MuJoCo's floor (64 copies, {seconds:g} s runs)")
-    figures.update(bench_floor(64, seconds, 1 if quick else 3))
-    for key in ("floor_us_per_copy_step", "floor_coupled_us_per_copy_step"):
+    figures.update(bench_floor(64, seconds, 1 if quick else 5))
+    for key in ("floor_us_per_copy_step", "floor_timed_us_per_copy_step",
+                "floor_coupled_us_per_copy_step"):  # fmt: skip
         _show(figures, key)
+    _show(figures, "bindings_timer_share", "(MuJoCo's timer callback, off in runs)")
     _show(figures, "coupled_over_floor", "(goal <= 1.3, #13)")
+    _show(figures, "coupled_over_timed_floor", "(the floor with the timer on)")
+    _show(figures, "coupled_every_step_over_floor", "(recording every step)")
+    _show(figures, "loop_over_floor", "(the Python loop)")
     _show(figures, "coupled_thread_speedup", "(goal >= 1.7, #13)")
+
+    samples = 64 if quick else 256
+    print(f"11. a Monte Carlo study of {samples} 5 s runs, everything included")
+    figures.update(bench_mc(samples, 1.0 if quick else 5.0, 1 if quick else 3))
+    for key in ("mc_wall_s", "mc_us_per_copy_step"):
+        _show(figures, key)
+    _show(figures, "mc_runs_per_core_hour", "(#13: 240 000 on a 2 us floor)")
+    _show(figures, "mc_over_floor", "(goal <= 1.5, #13)")
+    _show(figures, "mc_million_minutes_16_cores", "(goal 15)")
+
+    print("12. a 64-node study at RK4 5 ms against Euler 1 ms and at equal accuracy")
+    figures.update(bench_rk4(0.5 if quick else 2.0, 1 if quick else 3))
+    for key in ("study_rk4_error", "study_euler_error", "study_euler_equal_step_s"):
+        _show(figures, key)
+    _show(figures, "study_rk4_speedup_vs_euler", "(goal >= 1.2, #13)")
+    _show(figures, "study_rk4_speedup_equal_accuracy", "(goal >= 10, #13)")
+
+    print("13. terramech run of a 0.1 s scenario: the time outside its step loop")
+    figures.update(bench_startup(1 if quick else 3))
+    _show(figures, "startup_s", "(goal < 1, #13; plots apart)")
+    _show(figures, "startup_plots_s")
 
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")

@@ -21,8 +21,9 @@ an unknown key is refused with a did-you-mean suggestion. Tables:
   :data:`terramech.vehicle.terrain.MAX_KL_TERMS` and at most the terms the
   run's grid resolves, which is checked here, before anything runs.
 - ``[run]``: ``speed`` [m/s], ``duration`` [s], ``timestep`` [s],
-  ``start_x`` [m], ``integrator`` (``"euler"``, the default, or ``"rk4"``
-  for single runs: see :class:`terramech.vehicle.run.Run`).
+  ``start_x`` [m], ``integrator`` (``"euler"``, the default, or ``"rk4"``:
+  see :class:`terramech.vehicle.run.Run`; a study runs RK4 with numba, on a
+  soil without ruts, its nodes stepping in C).
 - ``[uncertainty]``: uncertain inputs and the method (collocation or Monte
   Carlo); see :mod:`terramech.scenario.uncertainty`. Every node is built as
   a scenario while parsing (:func:`terramech.scenario.nodes.check_nodes`).
@@ -52,6 +53,7 @@ from terramech.scenario.uncertainty import (
     UncertaintyError,
     parse_uncertainty,
 )
+from terramech.vehicle import callback_run
 from terramech.vehicle.run import Run, run_grid
 from terramech.vehicle.terrain import Stochastic, karhunen_loeve
 
@@ -88,6 +90,7 @@ def parse_scenario(text: str, name: str = "scenario") -> Scenario:
         )
     except UncertaintyError as error:
         raise error.as_type(ScenarioError) from None
+    _check_integrator(scenario)
     _check_every(scenario.run, spec)
     scenario = replace(scenario, uncertainty=spec)
     check_nodes(scenario, doc, spec)
@@ -122,15 +125,31 @@ def _check_kl_grid(scenario: Scenario) -> None:
         raise error.as_type(ScenarioError, key) from None
 
 
-def _check_every(run: Run, spec: Uncertainty) -> None:
-    if run.integrator != "euler":
+def _check_integrator(scenario: Scenario) -> None:
+    """RK4 in a study: its nodes step in C, with the coupling at every stage."""
+    if scenario.run.integrator == "euler":
+        return
+    why = None
+    if not callback_run.AVAILABLE:
+        why = (
+            "needs numba (the 'fast' extra: pip install 'terramech[fast]'; and "
+            "not TERRAMECH_NUMBA=0)"
+        )
+    elif scenario.soil.is_rigid:
+        why = "needs a soil: hard ground ('rigid') has no wheel table"
+    elif scenario.soil.ruts:
+        why = "cannot keep soil.ruts (their memory is kept in Python)"
+    if why is not None:
         raise ScenarioError(
             "run.integrator",
-            f"= {run.integrator!r} cannot be used with [uncertainty]: a study steps "
-            "its nodes in lock step with mujoco.batch, which runs the coupling "
-            "between MuJoCo's half steps (semi-implicit Euler). Remove "
-            "run.integrator (or set it to 'euler') for studies.",
+            f"= {scenario.run.integrator!r} in a study {why}: a study's nodes "
+            "step RK4 in lock step only with the coupling compiled into MuJoCo's "
+            "step (its control callback at every stage). Set run.integrator = "
+            "'euler', or run single scenarios with RK4.",
         )
+
+
+def _check_every(run: Run, spec: Uncertainty) -> None:
     every = spec.output_interval / run.timestep
     if abs(every - round(every)) > 1e-6 * every or round(every) < 1:
         raise ScenarioError(

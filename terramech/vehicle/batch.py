@@ -5,10 +5,14 @@ Every copy is its own ``MjModel`` (its vehicle applied by
 ``mj_setConst`` derives from the masses, and its own heightfield), and all
 of them run in one ``mujoco.batch.Batch`` (``set_models``) stepped with
 ``stage=mjSTAGE_VEL``, which equals ``mj_step1``/``mj_step2`` bit for bit
-(docs/model.md §11). Between two steps the wheels of every copy go through
-ONE coupling step (:class:`terramech.vehicle.coupling.CarCoupling`): the
-soil, tire and vehicle fields are stacked, one value per copy, so a wheel of
-copy i sees exactly the numbers it would see alone.
+(docs/model.md §11). The soil, tire and vehicle fields are stacked, one
+value per copy, so a wheel of copy i sees exactly the numbers it would see
+alone. Where it can (numba, a tabulated soil, no ruts) the batch runs in C:
+the coupling is MuJoCo's compiled control callback, called for each copy at
+each step on the batch's threads (:mod:`terramech.vehicle.callback_run`);
+otherwise, between two steps the wheels of every copy go through ONE
+coupling step in Python (:class:`terramech.vehicle.coupling.CarCoupling`).
+The two give the same numbers bit for bit.
 
 The arithmetic of each copy is the arithmetic of
 :func:`terramech.vehicle.simulate.simulate` for that copy alone, so
@@ -20,11 +24,11 @@ rest gaps stop each copy's refinement when its own four wheels are done
 (:meth:`terramech.wheel.ground.SoilGround.rest_gap`), as that copy alone
 would.
 
-Two limits: copies of one batch share one wheel-table grid, which spans the
+Limits: copies of one batch share one wheel-table grid, which spans the
 largest tire radius among them, so with an uncertain ``tire.radius`` a
 batch agrees with its copies alone to the table's accuracy (1e-6 of the
-load) rather than bit for bit; and all copies need one time step and
-duration (they step together).
+load) rather than bit for bit; all copies need one time step, duration
+and integrator (they step together); and RK4 runs only in C.
 
 A copy that fails (a non-finite state, a root find that did not converge,
 a MuJoCo warning) stops there, as :func:`~terramech.vehicle.simulate.simulate`
@@ -321,8 +325,8 @@ def simulate_copies(
         copies: the copies; all with one time step and number of steps, one
             damper law, one kind of ground.
         every: record every ``every``-th step (step 0 always), >= 1.
-        nthread: threads of the MuJoCo batch (the coupling runs in this
-            thread).
+        nthread: threads of the MuJoCo batch (in C the coupling runs on
+            them; in the Python loop, in this thread).
         progress: called now and then with the fraction of steps done.
         compiled: run the coupling inside MuJoCo's step, as its compiled
             control callback (:mod:`terramech.vehicle.callback_run`): the

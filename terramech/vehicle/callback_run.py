@@ -41,7 +41,10 @@ from terramech.vehicle.result import failure_message, not_finite_message
 from terramech.vehicle.simulate import warning_message
 from terramech.wheel.state import unpack_state
 
-__all__ = ["CallbackBatch", "applies", "run_in_c"]
+__all__ = ["AVAILABLE", "CallbackBatch", "applies", "run_in_c"]
+
+#: Whether batches can run in C here (numba, not switched off).
+AVAILABLE = kernel.AVAILABLE
 
 _VEL = mujoco.mjtStage.mjSTAGE_VEL
 _keys = itertools.count(1)
@@ -57,7 +60,7 @@ def applies(coupling: CarCoupling) -> bool:
     """
     wheels = coupling.wheels
     return (
-        kernel.AVAILABLE
+        AVAILABLE
         and wheels.table is not None
         and wheels.compiled
         and coupling.ruts is None

@@ -120,5 +120,11 @@ distribution = "uniform"
 low = 10.0
 high = 20.0
 """
-    with pytest.raises(ScenarioError, match="cannot be used with \\[uncertainty\\]"):
-        parse_scenario(study)
+    # A study runs RK4 in C (numba); not on hard ground, nor with ruts.
+    assert parse_scenario(study).run.integrator == "rk4"
+    rigid = study.replace("[uncertainty]", '[soil]\nname = "rigid"\n[uncertainty]')
+    with pytest.raises(ScenarioError, match="needs a soil: hard ground"):
+        parse_scenario(rigid)
+    ruts = study.replace("[uncertainty]", "[soil]\nruts = true\n[uncertainty]")
+    with pytest.raises(ScenarioError, match=r"cannot keep soil\.ruts"):
+        parse_scenario(ruts)
