@@ -53,9 +53,9 @@ from terramech.scenario.uncertainty import (
     UncertaintyError,
     parse_uncertainty,
 )
-from terramech.vehicle import callback_run
 from terramech.vehicle.run import Run, run_grid
 from terramech.vehicle.terrain import Stochastic, karhunen_loeve
+from terramech.wheel import lookup
 
 __all__ = ["load_scenario", "parse_scenario"]
 
@@ -130,7 +130,9 @@ def _check_integrator(scenario: Scenario) -> None:
     if scenario.run.integrator == "euler":
         return
     why = None
-    if not callback_run.AVAILABLE:
+    # What terramech.vehicle.callback_run.AVAILABLE says, without loading
+    # MuJoCo here: the compiled callback is there where the compiled lookup is.
+    if lookup.IMPLEMENTATION != "numba":
         why = (
             "needs numba (the 'fast' extra: pip install 'terramech[fast]'; and "
             "not TERRAMECH_NUMBA=0)"
