@@ -48,12 +48,23 @@ hold, absolute times drift. The figures, under stable keys in the JSON:
    is not running chunks, and the scheduler's per-task cost, as shares of
    the work (goal < 0.01, issue #13).
 10. ``coupled_over_floor``: 64 copies in lock step, 5 s runs, setup counted
-    (``simulate_copies``), against MuJoCo's own batch step of the same
-    copies in C for the whole run (``nstep``, no Python per step): where
-    the coupling stands against MuJoCo's floor (goal <= 1.3, issue #13,
-    once the coupling runs inside MuJoCo's threads); and
-    ``coupled_thread_speedup``, the same coupled runs on 2 MuJoCo threads
-    against 1 (goal >= 1.7).
+    (``simulate_copies``, the coupling as MuJoCo's compiled callback,
+    recording every 10 ms), against MuJoCo's own batch step of the same
+    copies in C for the whole run (``nstep``, no Python per step), MuJoCo's
+    timer callback off in both (goal <= 1.3, issue #13);
+    ``coupled_over_timed_floor`` against the floor with the bindings' timer
+    on, ``coupled_every_step_over_floor`` recording every step,
+    ``loop_over_floor`` the Python loop; and ``coupled_thread_speedup``, the
+    coupled runs on 2 MuJoCo threads against 1 (goal >= 1.7).
+11. ``mc_runs_per_core_hour`` and ``mc_over_floor``: a Monte Carlo study of
+    Set C heavy cargo (256 runs of 5 s at 1 ms, one thread), everything
+    included, per copy-step against the floor of 10 (goals 240 000 on a
+    2 us floor, and <= 1.5); ``mc_million_minutes_16_cores`` the projection.
+12. ``study_rk4_speedup_vs_euler`` and ``study_rk4_speedup_equal_accuracy``:
+    a 64-node study at RK4 5 ms against Euler 1 ms, and against Euler at the
+    step as accurate (goals >= 1.2 and >= 10).
+13. ``startup_s``: ``terramech run`` of a 0.1 s scenario in a fresh process,
+    all but its step loop and plots (goal < 1).
 
 The machine's description is under ``machine``.
 """
@@ -626,23 +637,6 @@ def bench_floor(n: int, duration: float, repeats: int) -> dict[str, float]:
     }
 
 
-_MC_STUDY = """[vehicle]
-cargo_mass = 2000
-[run]
-speed = 20
-duration = {duration}
-[uncertainty]
-method = "montecarlo"
-samples = {samples}
-seed = 0
-[[uncertainty.parameter]]
-name = "soil.moisture"
-distribution = "uniform"
-low = 0.0
-high = 30.0
-"""
-
-
 def bench_mc(samples: int, duration: float, repeats: int) -> dict[str, float]:
     """Figure 11: a Monte Carlo study, everything included, against the floor.
 
@@ -662,7 +656,7 @@ def bench_mc(samples: int, duration: float, repeats: int) -> dict[str, float]:
     from terramech.study.write import write_study
     from terramech.wheel import table as table_module
 
-    scenario = parse_scenario(_MC_STUDY.format(duration=duration, samples=samples))
+    scenario = parse_scenario(_STUDY.format(duration=duration, samples=samples))
     nodes = samples + 1  # and the deterministic run
     copy_steps = nodes * scenario.run.n_steps
     run = Run(speed=20.0, duration=duration)
@@ -676,9 +670,7 @@ def bench_mc(samples: int, duration: float, repeats: int) -> dict[str, float]:
         table_module._CACHE.clear()
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
-            scenario = parse_scenario(
-                _MC_STUDY.format(duration=duration, samples=samples)
-            )
+            scenario = parse_scenario(_STUDY.format(duration=duration, samples=samples))
             write_study(out, run_study(scenario))
             best["study"] = min(best["study"], time.perf_counter() - start)
         batch = mujoco.batch.Batch(model, 64, nthread=1, persistent=True)
@@ -701,23 +693,11 @@ def bench_mc(samples: int, duration: float, repeats: int) -> dict[str, float]:
     }
 
 
-_RK4_STUDY = """[vehicle]
-cargo_mass = 2000
-[run]
-speed = 20
-duration = {duration}
-timestep = {timestep}
-integrator = "{integrator}"
-[uncertainty]
-method = "montecarlo"
-samples = 63
-seed = 0
-[[uncertainty.parameter]]
-name = "soil.moisture"
-distribution = "uniform"
-low = 0.0
-high = 30.0
-"""
+# The study of figure 5b with a time step and an integrator.
+_RK4_STUDY = _STUDY.replace(
+    "duration = {duration}\n",
+    'duration = {duration}\ntimestep = {timestep}\nintegrator = "{integrator}"\n',
+)
 #: The Euler steps tried for the one as accurate as RK4 at 5 ms [s].
 _EULER_STEPS = (1e-3, 5e-4, 2e-4, 1e-4, 5e-5, 2.5e-5, 1e-5)
 
@@ -748,11 +728,10 @@ def bench_rk4(duration: float, repeats: int) -> dict[str, float]:
     from terramech.study.runner import run_study
 
     def study(integrator: str, timestep: float):
-        scenario = parse_scenario(
-            _RK4_STUDY.format(
-                duration=duration, timestep=timestep, integrator=integrator
-            )
+        text = _RK4_STUDY.format(
+            duration=duration, timestep=timestep, integrator=integrator, samples=63
         )
+        scenario = parse_scenario(text)
         start = time.perf_counter()
         result = run_study(scenario)
         return time.perf_counter() - start, result

@@ -109,4 +109,42 @@ def test_the_floor_figures_are_their_parts():
     assert f["coupled_over_floor"] == pytest.approx(
         f["floor_coupled_us_per_copy_step"] / f["floor_us_per_copy_step"]
     )
+    assert f["coupled_over_timed_floor"] == pytest.approx(
+        f["floor_coupled_us_per_copy_step"] / f["floor_timed_us_per_copy_step"]
+    )
+    assert f["bindings_timer_share"] == pytest.approx(
+        1 - f["floor_us_per_copy_step"] / f["floor_timed_us_per_copy_step"]
+    )
+    assert f["coupled_every_step_over_floor"] > 0 and f["loop_over_floor"] > 0
     assert f["coupled_threads"] in (1, 2) and f["coupled_thread_speedup"] > 0
+
+
+def test_the_monte_carlo_figures_count_every_run():
+    f = run.bench_mc(4, 0.05, 1)
+    steps = 5 * 50  # four samples and the deterministic run, 50 steps each
+    assert f["mc_us_per_copy_step"] == pytest.approx(f["mc_wall_s"] / steps * 1e6)
+    assert f["mc_runs_per_core_hour"] == pytest.approx(3600 * 4 / f["mc_wall_s"])
+    assert f["mc_million_minutes_16_cores"] == pytest.approx(
+        1e6 / (16 * f["mc_runs_per_core_hour"]) * 60
+    )
+    assert f["mc_over_floor"] > 1  # the study does more than MuJoCo alone
+
+
+def test_the_rk4_study_is_compared_at_equal_accuracy():
+    f = run.bench_rk4(0.1, 1)
+    # RK4 at 5 ms is more accurate than Euler at 1 ms; the Euler step found
+    # is at least as accurate as RK4, and the first such step of the list.
+    assert f["study_rk4_error"] < f["study_euler_error"]
+    assert f["study_euler_equal_error"] <= f["study_rk4_error"]
+    assert f["study_euler_equal_step_s"] in run._EULER_STEPS
+    assert f["study_rk4_speedup_equal_accuracy"] == pytest.approx(
+        f["study_euler_equal_wall_s"] / f["study_rk4_wall_s"]
+    )
+
+
+def test_the_startup_figure_leaves_out_the_loop_and_the_plots():
+    f = run.bench_startup(1)
+    assert f["startup_s"] == pytest.approx(
+        f["startup_wall_s"] - f["startup_loop_s"] - f["startup_plots_s"]
+    )
+    assert 0 < f["startup_loop_s"] < f["startup_s"] and f["startup_plots_s"] > 0

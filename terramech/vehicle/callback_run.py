@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import threading
 from collections.abc import Callable
 
 import mujoco
@@ -48,6 +49,7 @@ AVAILABLE = kernel.AVAILABLE
 
 _VEL = mujoco.mjtStage.mjSTAGE_VEL
 _keys = itertools.count(1)
+_COMPILING = threading.Lock()
 #: Progress reports (and the Python work between stretches) per run.
 STRETCHES = 100
 
@@ -254,7 +256,8 @@ def run_in_c(
     userdata = batch.bind("userdata")
     context.mark(userdata, running)
     kernel.CONTEXTS[context.key] = context
-    _, function = kernel.callback(layout())
+    with _COMPILING:  # one callback per process, also when threads start at once
+        _, function = kernel.callback(layout())
     stretch = max(1, math.ceil(n_steps / STRETCHES))
     done = 0
 

@@ -11,6 +11,7 @@ oracle is the single RK4 run, the batch loop cannot run RK4).
 from __future__ import annotations
 
 import ctypes
+import threading
 
 import mujoco
 import mujoco.batch
@@ -126,6 +127,29 @@ def test_an_rk4_copy_that_fails_stops_where_its_single_run_stops():
     n = single.heave.size
     assert out.n_valid[1] == n
     np.testing.assert_array_equal(out.heave[1, :n], single.heave)
+
+
+def test_batches_in_two_threads_share_the_callback_and_their_numbers():
+    """Two studies' chunks at once (a thread executor): each as it is alone."""
+    run = Run(duration=0.1)
+    groups = [
+        [Copy(HF, Vehicle(cargo_mass=m), SoilGround(), run) for m in (0.0, 500.0)],
+        [Copy(HF, v, SoilGround(), run) for v in (Vehicle(), RESET)],
+    ]
+    alone = [simulate_copies(g, nthread=2) for g in groups]
+    out: list = [None, None]
+
+    def work(i: int) -> None:
+        out[i] = simulate_copies(groups[i], nthread=2)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for a, b in zip(alone, out, strict=True):
+        _equal(a, b)
+    assert mujoco.get_mjcb_control() is None
 
 
 def test_the_layout_points_at_the_fields_of_a_cars_data():
