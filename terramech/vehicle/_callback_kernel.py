@@ -26,8 +26,9 @@ Data that is not marked (any other model stepped in the process meanwhile)
 is left alone: the callback checks ``mjModel.nuserdata`` and the marker
 first. The offsets of the fields in MuJoCo's structs come from
 :func:`terramech.vehicle.data_layout.layout`; they are constants of the
-compiled callback, so it is compiled once per process (about a second) and
-not cached on disk; the kernel it calls (:func:`_step_copy`) is.
+compiled callback: numba caches it on disk by their values (a closure's
+cache entry is keyed by what it closes over), so a process loads it in
+0.2-0.3 s instead of compiling it for a second.
 
 Defined when numba imports; :data:`AVAILABLE` says whether the package uses
 it (``TERRAMECH_NUMBA=0`` switches it off).
@@ -38,7 +39,6 @@ from __future__ import annotations
 import ctypes
 import functools
 import math
-import warnings
 
 import numpy as np
 
@@ -283,7 +283,9 @@ if lookup.numba is not None:
                 context.errors.append((c, error))
             return 2
 
-    @numba.njit(nogil=True)
+    # Not nogil: called from the callback only, where no GIL is held, and
+    # object mode takes the GIL itself (numba warns about nogil with it).
+    @numba.njit(cache=True)
     def _python(key, c):
         with numba.objmode(solved="int64"):
             solved = _solve_left(key, c)
@@ -321,8 +323,9 @@ if lookup.numba is not None:
                 solved = _python(ctx[_KEY], int(ud[1]))
                 _after_python(ud, ctx, qpos_p, xipos_p, xfrc_p, solved)
 
-        with warnings.catch_warnings():  # object mode "won't allow parallel
-            warnings.simplefilter("ignore", numba.NumbaWarning)  # execution": known
-            compiled = numba.cfunc(types.void(types.voidptr, types.voidptr))(control)
+        # Cached on disk per set of offsets (numba keys a closure's cache
+        # entry by the values it closes over).
+        signature = types.void(types.voidptr, types.voidptr)
+        compiled = numba.cfunc(signature, cache=True)(control)
         function = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
         return compiled, ctypes.cast(compiled.address, function)
