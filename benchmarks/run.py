@@ -148,9 +148,10 @@ def bench_batch(n: int, duration: float, repeats: int) -> dict[str, float]:
     batch = mujoco.batch.Batch(model, n, nthread=1, persistent=True)
     batch.forward()
 
-    def bare():
-        for _ in range(short.n_steps):
-            batch.step()
+    def bare():  # MuJoCo's timer callback off, as the coupled runs step
+        with callbacks.no_timer():
+            for _ in range(short.n_steps):
+                batch.step()
 
     t_bare = _median(bare, repeats) / (short.n_steps * n)
     # Once outside the timing: the wheel table and the compiled kernels for
@@ -324,9 +325,10 @@ def bench_threads(n: int, duration: float, repeats: int) -> dict[str, object]:
         batch = mujoco.batch.Batch(model, n, nthread=threads, persistent=True)
         batch.forward()
 
-        def bare(batch=batch):
-            for _ in range(run.n_steps):
-                batch.step()
+        def bare(batch=batch):  # the timer off, as the coupled runs step
+            with callbacks.no_timer():
+                for _ in range(run.n_steps):
+                    batch.step()
 
         steps = run.n_steps * n
         out["bare"][threads] = _median(bare, repeats) / steps * 1e6
