@@ -466,38 +466,49 @@ def bench_drive(n: int, duration: float, repeats: int) -> dict[str, float]:
     over the repeats (what the machine can do: on a shared machine other
     work only ever adds time, as ``timeit`` reasons), the ratio that of the
     two bests; ``drive_over_prescribed_step_median`` is the median of the
-    ratios of the runs side by side, for comparison.
+    ratios of the runs side by side, for comparison. Both cars step in the
+    Python loop (the free car has no C path yet);
+    ``drive_over_prescribed_in_c_step`` is against the prescribed car in C.
     """
     kinds = {
         "prescribed": Run(speed=10.0, duration=duration),
         "drive": Run(speed=10.0, duration=duration, drive="speed", rim_speed=10.0),
     }
+    # Like for like (#12's figure): the free car steps in the Python loop
+    # (one compiled call per step), so the prescribed car does too; the
+    # prescribed car in C (the default) is reported beside it.
+    loops = {"prescribed": False, "drive": None, "prescribed_in_c": None}
     copies = {}
     for kind, r in kinds.items():
         hf = run_heightfield(Sinusoidal(), Vehicle(), r)
         copies[kind] = [Copy(hf, Vehicle(), SoilGround(), r) for _ in range(n)]
         simulate_copies(copies[kind])  # tables and kernels, outside the timing
+    copies["prescribed_in_c"] = copies["prescribed"]
 
     def step_cost(kind: str) -> float:  # [s] per copy-step, the loop alone
         marks: list[tuple[float, float]] = []
         simulate_copies(
-            copies[kind], progress=lambda f: marks.append((f, time.perf_counter()))
-        )
+            copies[kind], progress=lambda f: marks.append((f, time.perf_counter())),
+            compiled=loops[kind],
+        )  # fmt: skip
         (f0, t0), (f1, t1) = marks[0], marks[-1]
-        return (t1 - t0) / ((f1 - f0) * kinds[kind].n_steps * n)
+        steps = kinds["drive" if kind == "drive" else "prescribed"].n_steps
+        return (t1 - t0) / ((f1 - f0) * steps * n)
 
-    per: dict[str, list[float]] = {kind: [] for kind in kinds}
+    per: dict[str, list[float]] = {kind: [] for kind in loops}
     for _ in range(repeats):
-        for kind in kinds:
+        for kind in loops:
             per[kind].append(step_cost(kind))
     best = {kind: min(t) for kind, t in per.items()}
     ratios = [d / p for d, p in zip(per["drive"], per["prescribed"], strict=True)]
     return {
         "drive_copies": n,
         "prescribed_step_us_per_copy": best["prescribed"] * 1e6,
+        "prescribed_in_c_step_us_per_copy": best["prescribed_in_c"] * 1e6,
         "drive_step_us_per_copy": best["drive"] * 1e6,
         "drive_over_prescribed_step": best["drive"] / best["prescribed"],
         "drive_over_prescribed_step_median": statistics.median(ratios),
+        "drive_over_prescribed_in_c_step": best["drive"] / best["prescribed_in_c"],
     }
 
 
@@ -919,6 +930,7 @@ def main(argv: list[str] | None = None) -> dict[str, object]:
     _show(figures, "drive_step_us_per_copy")
     _show(figures, "drive_over_prescribed_step", "(goal <= 1.5)")
     _show(figures, "drive_over_prescribed_step_median", "(each repeat's own)")
+    _show(figures, "drive_over_prescribed_in_c_step", "(the prescribed car in C)")
 
     nodes = 1000 if quick else 10_000
     print(f"9. {nodes} nodes on a local dask cluster (chunks stream to files)")

@@ -88,6 +88,8 @@ def test_the_drive_figure_is_the_ratio_of_its_parts():
     ratio = f["drive_step_us_per_copy"] / f["prescribed_step_us_per_copy"]
     assert f["drive_over_prescribed_step"] == pytest.approx(ratio)
     assert f["drive_over_prescribed_step_median"] == pytest.approx(ratio)
+    in_c = f["drive_step_us_per_copy"] / f["prescribed_in_c_step_us_per_copy"]
+    assert f["drive_over_prescribed_in_c_step"] == pytest.approx(in_c)
 
 
 @pytest.mark.subprocess
