@@ -193,6 +193,47 @@ class _Start:
     deflection: np.ndarray
 
 
+def _certify(probe, flat, log_lo, step, columns, cells, tire, soil, k1, rtol):
+    """Whether the flat cells ``flat`` interpolate the direct solve at ``probe``.
+
+    Args:
+        probe: (m,) log(gap) of each probe.
+        flat: (m,) the flat cells (``set (K - 1) + cell``).
+        log_lo: (m,) log(gap) of each cell's lower end.
+        step: the grid step in log(gap).
+        columns: (F, P K) the tabulated fields.
+        cells: the table's :class:`~terramech.wheel.lookup.Cells`.
+        tire: the parameter sets' tires, fields (P, 1).
+        soil: their soils, fields (P, 1).
+        k1: (P, 1) their tire stiffnesses [N/m].
+        rtol: the build's load tolerance.
+
+    A cell fits where its interpolant matches a solve at the build
+    tolerance, warm-started from the interpolated sinkage and deflection (a
+    start changes where the root finds stop within their tolerance only),
+    within :data:`CELL_RTOL` of each field's scale, in the same mode. The
+    check runs the lookup that :meth:`WheelTable.solve` runs.
+    """
+    guess, guess_mode = in_cells(
+        columns, cells, flat, (probe - log_lo) / step, np.exp(probe)
+    )
+    warm = {
+        f: np.where(np.isfinite(guess[_FIELDS.index(f)]), guess[_FIELDS.index(f)], 0.0)
+        for f in ("rigid_sinkage", "deflection")
+    }
+    sets = flat // (cells.n_points - 1)
+    sub_tire = Tire(**{n: np.asarray(getattr(tire, n))[sets, 0] for n in _TIRE})
+    sub_soil = Soil(
+        name=soil.name, **{n: np.asarray(getattr(soil, n))[sets, 0] for n in _SOIL}
+    )
+    check = solve_gap(np.exp(probe), sub_tire, sub_soil, k1[sets, 0], rtol=rtol,
+                      warm_start=_Start(**warm))  # fmt: skip
+    exact = np.stack([getattr(check, f) for f in _FIELDS])  # (F, m)
+    scale = _scales(exact.T, sub_tire).T
+    error = np.abs(guess - exact) <= CELL_RTOL * scale
+    return np.all(error, axis=0) & (np.asarray(check.mode) == guess_mode)
+
+
 def _columns(obj, names: tuple[str, ...], shape: tuple[int, ...]) -> dict:
     """The named fields broadcast to ``shape`` and laid out as (P, 1) columns."""
     size = int(np.prod(shape, dtype=int))
@@ -352,35 +393,21 @@ class WheelTable:
         flat_columns = columns.reshape(len(_FIELDS), -1)
         n_cells = int(points) - 1
         log_lo = log0 + step * np.broadcast_to(np.arange(n_cells), good.shape)
-        log_sw = np.log(np.where(np.isnan(switch), np.exp(log_lo + 0.5 * step), switch))
-        probes = (0.5 * (log_lo + log_sw), 0.5 * (log_sw + log_lo + step))
-        every_cell = np.arange(good.size)
-        for probe in probes:
-            guess, guess_mode = in_cells(
-                flat_columns, cells, every_cell, ((probe - log_lo) / step).ravel(),
-                np.exp(probe).ravel(),
-            )  # fmt: skip
-            # The interpolated sinkage and deflection start the root finds
-            # (a start changes where they stop within their tolerance only).
-            start = guess.reshape(len(_FIELDS), *good.shape)
-            warm = {
-                f: np.where(
-                    np.isfinite(start[_FIELDS.index(f)]), start[_FIELDS.index(f)], 0.0
-                )
-                for f in ("rigid_sinkage", "deflection")
-            }
-            check = solve_gap(
-                np.exp(probe), sets_tire, sets_soil, k1_sets, rtol=tight,
-                warm_start=_Start(**warm),
-            )  # fmt: skip
-            exact = np.stack([getattr(check, f) for f in _FIELDS])  # (F, P, K - 1)
-            scale = np.moveaxis(_scales(np.moveaxis(exact, 0, -1), sets_tire), -1, 0)
-            exact, scale = exact.reshape(guess.shape), scale.reshape(guess.shape)
-            error = np.abs(guess - exact) <= CELL_RTOL * scale
-            fits = np.all(error, axis=0) & (
-                np.asarray(check.mode).ravel() == guess_mode
-            )
-            good &= fits.reshape(good.shape)
+        across = ~np.isnan(switch)
+        log_sw = np.log(np.where(across, switch, 1.0))
+        # One probe per cell: the midpoint (the lower side's middle in a
+        # switch cell); then the upper side's middle of the switch cells.
+        first = np.where(across, 0.5 * (log_lo + log_sw), log_lo + 0.5 * step)
+        good &= _certify(
+            first.ravel(), np.arange(good.size), log_lo.ravel(), step, flat_columns,
+            cells, sets_tire, sets_soil, k1_sets, tight,
+        ).reshape(good.shape)  # fmt: skip
+        flat = np.flatnonzero(across)
+        if flat.size:
+            upper = 0.5 * (log_sw + log_lo + step).ravel()[flat]
+            fits = _certify(upper, flat, log_lo.ravel()[flat], step, flat_columns,
+                            cells, sets_tire, sets_soil, k1_sets, tight)  # fmt: skip
+            good.ravel()[flat] &= fits
         sound = ok[:, :-1] & ok[:, 1:]
         for array in (columns, mode, good, offset, switch, sound, set_index,
                       switch_values):  # fmt: skip
