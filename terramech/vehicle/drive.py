@@ -41,6 +41,7 @@ from terramech.plugin.contact import (
     data_arrays,
 )
 from terramech.plugin.terrain import CopiesTerrain
+from terramech.vehicle.coupling import slide_force
 from terramech.vehicle.mobility import OFF_TERRAIN
 from terramech.vehicle.model import CarModel, load_model, set_rest
 from terramech.vehicle.params import WHEELS, Vehicle
@@ -190,7 +191,7 @@ class DriveStep:
             rate = self.qvel[:, self.names.slide_dofs]
             keep = step.finite if active is None else step.finite & active
             rate = np.where(keep[:, None], rate, 0.0)
-            self.qfrc[:, self.names.slide_dofs] = -self.vehicle.mr_force(rate)
+            self.qfrc[:, self.names.slide_dofs] = slide_force(self.vehicle, rate)
         return step
 
     def record(self, step) -> None:
