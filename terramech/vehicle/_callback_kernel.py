@@ -19,8 +19,9 @@ context and the number of calls so far), then does for that copy what
    that takes the GIL: :func:`solve_left` of the batch's context), as rare
    as the table's fallbacks;
 4. write the MR damper's force into ``qfrc_applied``;
-5. at a recorded step's first stage, copy the positions, wheel heights and
-   wheel states into the copy's rows of the record arrays.
+5. at a recorded step's first stage, write the sample (the chassis and
+   slide positions, wheel heights and wheel states) into the copy's rows of
+   the recorder's arrays.
 
 Data that is not marked (any other model stepped in the process meanwhile)
 is left alone: the callback checks ``mjModel.nuserdata`` and the marker
@@ -67,13 +68,13 @@ CTX = (
     "n", "W", "F", "stages", "every", "T", "nq", "nv", "nbody", "K", "mr",
     "S", "heights", "bodies", "dofs", "radius", "base", "columns", "PK",
     "ints", "ncell", "floats", "out", "codes", "flags", "z", "gaps", "mrf",
-    "mrv", "rec_q", "rec_z", "rec_values", "rec_codes", "rec_conv", "status",
+    "mrv", "rec_ptrs", "rec_index", "status",
     "warnings", "nwarn", "key", "fctx", "prev_warn", "nodes", "J", "NW",
 )  # fmt: skip
 # The slots as constants the compiled code reads (numba freezes globals).
 (_N, _W, _F, _STAGES, _EVERY, _T, _NQ, _NV, _NBODY, _K, _MR, _S, _HEIGHTS, _BODIES,
  _DOFS, _RADIUS, _BASE, _COLUMNS, _PK, _INTS, _NCELL, _FLOATS, _OUT, _CODES, _FLAGS,
- _Z, _GAPS, _MRF, _MRV, _REC_Q, _REC_Z, _REC_VALUES, _REC_CODES, _REC_CONV, _STATUS,
+ _Z, _GAPS, _MRF, _MRV, _REC_PTRS, _REC_INDEX, _STATUS,
  _WARNINGS, _NWARN, _KEY, _FCTX, _PREV_WARN, _NODES, _J,
  _NW) = range(len(CTX))  # fmt: skip
 
@@ -139,26 +140,43 @@ if lookup.numba is not None:
 
     @numba.njit(cache=True, nogil=True)
     def _record(ctx, c, k, qpos, out, codes, flags, z):
-        every, T, W, F, nq = ctx[_EVERY], ctx[_T], ctx[_W], ctx[_F], ctx[_NQ]
+        """Sample ``k // every`` of copy c, straight into the recorder's arrays.
+
+        ``rec_ptrs`` holds their addresses (0: a field not kept): the F value
+        fields (n, T, W), heave, pitch and roll (n, T), compression and the
+        wheel heights (n, T, W), then mode and status (int8) and converged
+        (bool); ``rec_index`` the chassis' three qpos addresses, then the
+        slides'.
+        """
+        every, T, W, F = ctx[_EVERY], ctx[_T], ctx[_W], ctx[_F]
         if k % every != 0 or k // every >= T:
             return
         s = k // every
         n = ctx[_N]
-        rec_q = numba.carray(_address(ctx[_REC_Q]), (n, T, nq), np.float64)
-        rec_z = numba.carray(_address(ctx[_REC_Z]), (n, T, W), np.float64)
-        rec_v = numba.carray(_address(ctx[_REC_VALUES]), (n, T, F, W), np.float64)
-        rec_c = numba.carray(_address(ctx[_REC_CODES]), (n, T, 2, W), np.int8)
-        rec_k = numba.carray(_address(ctx[_REC_CONV]), (n, T, W), np.bool_)
-        for q in range(nq):
-            rec_q[c, s, q] = qpos[q]
+        ptrs = numba.carray(_address(ctx[_REC_PTRS]), (F + 8,), np.int64)
+        index = numba.carray(_address(ctx[_REC_INDEX]), (3 + W,), np.int64)
+        for f in range(F):
+            if ptrs[f]:
+                field = numba.carray(_address(ptrs[f]), (n, T, W), np.float64)
+                for w in range(W):
+                    field[c, s, w] = out[f, W * c + w]
+        for j in range(3):
+            chassis = numba.carray(_address(ptrs[F + j]), (n, T), np.float64)
+            chassis[c, s] = qpos[index[j]]
+        compression = numba.carray(_address(ptrs[F + 3]), (n, T, W), np.float64)
+        bounce = numba.carray(_address(ptrs[F + 4]), (n, T, W), np.float64)
         for w in range(W):
-            i = W * c + w
-            rec_z[c, s, w] = z[c, w]
-            for f in range(F):
-                rec_v[c, s, f, w] = out[f, i]
-            rec_c[c, s, 0, w] = codes[0, i]
-            rec_c[c, s, 1, w] = codes[1, i]
-            rec_k[c, s, w] = flags[1, i]
+            compression[c, s, w] = qpos[index[3 + w]]
+            bounce[c, s, w] = z[c, w]
+        for j in range(2):
+            if ptrs[F + 5 + j]:
+                code = numba.carray(_address(ptrs[F + 5 + j]), (n, T, W), np.int8)
+                for w in range(W):
+                    code[c, s, w] = codes[j, W * c + w]
+        if ptrs[F + 7]:
+            converged = numba.carray(_address(ptrs[F + 7]), (n, T, W), np.bool_)
+            for w in range(W):
+                converged[c, s, w] = flags[1, W * c + w]
 
     @numba.njit(cache=True, nogil=True)
     def _step_copy(ud, ctx, fctx, qpos_p, qvel_p, xipos_p, xfrc_p, qfrc_p, warn_p):

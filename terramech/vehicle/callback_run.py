@@ -40,7 +40,7 @@ from terramech.vehicle.model import CarModel
 from terramech.vehicle.recorder import Recorder
 from terramech.vehicle.result import failure_message, not_finite_message
 from terramech.vehicle.simulate import warning_message
-from terramech.wheel.state import unpack_state
+from terramech.wheel.state import VALUE_FIELDS, unpack_state
 
 __all__ = ["AVAILABLE", "CallbackBatch", "applies", "run_in_c"]
 
@@ -83,6 +83,7 @@ class CallbackBatch:
         n_samples: T, the samples recorded.
         model: one copy's model (its sizes).
         warnings: (n, mjNWARNING) the copies' warning counts at the start.
+        rec: the recorder whose arrays the callback writes the samples into.
 
     Attributes:
         status: (n, 4) int64 per copy: why it stopped (0: running), the
@@ -92,7 +93,7 @@ class CallbackBatch:
     """
 
     def __init__(self, coupling, names: CarModel, heights, stages, every, n_samples,
-                 model, warnings):  # fmt: skip
+                 model, warnings, rec: Recorder):  # fmt: skip
         S, n, W = heights.shape
         table = coupling.wheels.table
         base, log_gap0, step, columns, cells = table.kernel((n, W))
@@ -128,11 +129,10 @@ class CallbackBatch:
             "gaps": np.full((n, W), np.nan),
             "mrf": per_copy(vehicle.mr_yield_force if mr else 0.0),
             "mrv": per_copy(vehicle.mr_velocity if mr else 1.0),
-            "rec_q": np.full((n, n_samples, model.nq), np.nan),
-            "rec_z": np.full((n, n_samples, W), np.nan),
-            "rec_values": np.full((n, n_samples, F, W), np.nan),
-            "rec_codes": np.full((n, n_samples, 2, W), -1, dtype=np.int8),
-            "rec_conv": np.zeros((n, n_samples, W), dtype=bool),
+            "rec_ptrs": _record_addresses(rec, n, n_samples, W),
+            "rec_index": np.concatenate([names.chassis_qpos, names.slide_qpos]).astype(
+                np.int64
+            ),
             "status": np.zeros((n, 4), dtype=np.int64),
             "warnings": np.zeros((n, warnings.shape[1], 2), dtype=np.int32),
             "fctx": np.array([log_gap0, step], dtype=float),
@@ -204,12 +204,6 @@ class CallbackBatch:
         # MuJoCo reset the copy (its marker is gone): the warning says why.
         return warning_message(counters[:, 1], counters[:, 0], stop * timestep, model)
 
-    def record_into(self, rec: Recorder) -> None:
-        """Hand the recorded samples to the recorder."""
-        a = self.arrays
-        rec.add_copies(a["rec_q"], a["rec_z"], a["rec_values"], a["rec_codes"],
-                       a["rec_conv"])  # fmt: skip
-
 
 def run_in_c(
     batch,
@@ -243,7 +237,7 @@ def run_in_c(
         timestep: the time step [s].
         running: (n,) bool, the copies that start (changed in place).
         messages: per copy, '' or why it stopped (changed in place).
-        rec: the recorder; it gets every sample.
+        rec: the recorder; the callback writes every sample into its arrays.
         progress: called now and then with the fraction of steps done.
 
     Returns:
@@ -252,7 +246,7 @@ def run_in_c(
     n_steps = (heights.shape[0] - 1) // (2 if stages == 4 else 1)
     counters = batch.warning
     context = CallbackBatch(coupling, names, heights, stages, every, n_samples,
-                            models[0], np.array(counters[:, :, 1]))  # fmt: skip
+                            models[0], np.array(counters[:, :, 1]), rec)  # fmt: skip
     userdata = batch.bind("userdata")
     context.mark(userdata, running)
     kernel.CONTEXTS[context.key] = context
@@ -288,8 +282,27 @@ def run_in_c(
         elif status[c, 0] != kernel.RUNNING:
             n_valid[c] = min(n_samples, -(-int(status[c, 1]) // every))
             messages[c] = context.message(c, timestep, models[c], counters[c])
-    context.record_into(rec)
+    rec.filled(n_samples)
     return n_valid
+
+
+def _record_addresses(rec: Recorder, n: int, T: int, W: int) -> np.ndarray:
+    """The addresses of the recorder's arrays, as ``_record`` reads them (0: none)."""
+    arrays = rec.arrays
+    names = (
+        *VALUE_FIELDS, "heave", "pitch", "roll", "compression", "bounce", "mode",
+        "status", "converged",
+    )  # fmt: skip
+    out = np.zeros(len(names), dtype=np.int64)
+    for i, name in enumerate(names):
+        array = arrays.get(name)
+        if array is None:
+            continue
+        per_wheel = (n, T, W) if array.ndim == 3 else (n, T)
+        if array.shape != per_wheel or not array.flags.c_contiguous:
+            raise ValueError(f"recorder array {name!r} is {array.shape}")
+        out[i] = array.ctypes.data
+    return out
 
 
 def _take_stopped(context: CallbackBatch, userdata, running) -> None:

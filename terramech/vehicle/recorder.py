@@ -111,32 +111,14 @@ class Recorder:
         if self._pending == self.BLOCK:
             self.flush()
 
-    def add_copies(self, qpos, wheel_height, values, codes, converged) -> None:
-        """Take every sample at once, copy-major (a run recorded in C).
+    def filled(self, n_samples: int) -> None:
+        """Mark ``n_samples`` samples written straight into :attr:`arrays`.
 
-        Args:
-            qpos: (n, T, nq) the positions.
-            wheel_height: (n, T, 4) the wheel-centre heights [m].
-            values: (n, T, F, 4) the wheel states' floats, in the order of
-                :data:`~terramech.wheel.state.VALUE_FIELDS`.
-            codes: (n, T, 2, 4) int8 mode and status.
-            converged: (n, T, 4) bool.
+        A run recorded in C (:mod:`terramech.vehicle.callback_run`) writes
+        each copy's samples into the (n, T, ...) arrays itself.
         """
         self.flush()
-        T = qpos.shape[1]
-        out, names = self.arrays, self.names
-        for k, name in enumerate(_CHASSIS):
-            out[name][:, :T] = qpos[:, :, names.chassis_qpos[k]]
-        out["compression"][:, :T] = qpos[:, :, names.slide_qpos]
-        out["bounce"][:, :T] = wheel_height
-        stacked = ((VALUE_FIELDS, values), (("mode", "status"), codes))
-        for part, samples in stacked:
-            for k, name in enumerate(part):
-                if name in out:
-                    out[name][:, :T] = samples[:, :, k]
-        if "converged" in out:
-            out["converged"][:, :T] = converged
-        self.written = T
+        self.written = n_samples
 
     def flush(self) -> None:
         """Write the pending samples."""
