@@ -72,8 +72,11 @@ def _write_run(out, result, scenario, wall: float, terrain: dict) -> dict[str, P
     from terramech.study.write import write_results
     from terramech.viz.plots import plot_run
 
-    paths = write_results(out, result, scenario, wall_time_s=wall, terrain=terrain)
-    paths.update(plot_run(to_dataset(result, scenario, wall_time_s=wall), out))
+    ds = to_dataset(result, scenario, wall_time_s=wall)  # once, for both
+    paths = write_results(
+        out, result, scenario, wall_time_s=wall, terrain=terrain, dataset=ds
+    )
+    paths.update(plot_run(ds, out))
     return paths
 
 

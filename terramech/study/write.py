@@ -36,8 +36,19 @@ def write_results(
     *,
     wall_time_s: float,
     terrain: dict | None = None,
+    dataset=None,
 ) -> dict[str, Path]:
     """Write a run's ``results.nc`` and ``summary.json`` into ``out``.
+
+    Args:
+        out: the output folder (made if missing).
+        result: the run.
+        scenario: its scenario.
+        wall_time_s: the simulation's wall-clock time [s].
+        terrain: the terrain as driven (``terrain_info``), or None.
+        dataset: the run's :func:`~terramech.study.datasets.to_dataset`,
+            where the caller has it already (the plots read it too), or
+            None to build it.
 
     Returns:
         The paths written, by kind (``results``, ``summary``).
@@ -45,7 +56,9 @@ def write_results(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"results": out / "results.nc", "summary": out / "summary.json"}
-    ds = to_dataset(result, scenario, wall_time_s=wall_time_s)
+    ds = dataset
+    if ds is None:
+        ds = to_dataset(result, scenario, wall_time_s=wall_time_s)
     with atomic_path(paths["results"]) as tmp:
         ds.to_netcdf(tmp, engine="netcdf4", encoding=_encoding(ds, set()))
     text = summary(result, scenario, wall_time_s=wall_time_s, terrain=terrain)
