@@ -43,6 +43,8 @@ import math
 
 import numpy as np
 
+from terramech.vehicle import _coupling_kernel
+from terramech.vehicle.run import RK4_HALF_STEPS
 from terramech.wheel import lookup
 from terramech.wheel.state import VALUE_FIELDS
 
@@ -93,6 +95,7 @@ if lookup.numba is not None:
     from numba.extending import intrinsic
 
     lookup_one, lookup_rows = lookup.lookup_one, lookup.lookup_rows
+    mr_one = _coupling_kernel.mr_one
     # The fields a step that is not recorded needs: the load, and the warm
     # start of a direct solve at the next step (rigid sinkage, deflection).
     _NEEDED = np.array(
@@ -130,8 +133,6 @@ if lookup.numba is not None:
             return builder.inttoptr(args[0], ir.PointerType(ir.IntType(8)))
 
         return sig, codegen
-
-    _HALF = (0, 1, 1, 2)  # RK4 stage j runs at half step 2k + _HALF[j]
 
     @numba.njit(cache=True, nogil=True)
     def _stop(status, c, stop, reason):
@@ -213,7 +214,7 @@ if lookup.numba is not None:
             if not math.isfinite(qvel[dofs[w]]):
                 _stop(status, c, k + later, NOT_FINITE)
                 return 0
-        row = k if S == 1 else 2 * k + _HALF[stage]
+        row = k if S == 1 else 2 * k + RK4_HALF_STEPS[stage]
         heights = numba.carray(_address(ctx[_HEIGHTS]), (n, ctx[_S], W), np.float64)
         radius = numba.carray(_address(ctx[_RADIUS]), (n,), np.float64)
         base = numba.carray(_address(ctx[_BASE]), (n * W,), np.int64)
@@ -226,7 +227,7 @@ if lookup.numba is not None:
         flags = numba.carray(_address(ctx[_FLAGS]), (2, n * W), np.bool_)
         z = numba.carray(_address(ctx[_Z]), (n, W), np.float64)
         gaps = numba.carray(_address(ctx[_GAPS]), (n, W), np.float64)
-        log_gap0, step = fctx[_N], fctx[_W]
+        log_gap0, step = fctx[0], fctx[1]
         recorded = stage == 0 and k % ctx[_EVERY] == 0
         n_left = 0
         for w in range(W):
@@ -254,7 +255,7 @@ if lookup.numba is not None:
             mrf = numba.carray(_address(ctx[_MRF]), (n,), np.float64)
             mrv = numba.carray(_address(ctx[_MRV]), (n,), np.float64)
             for w in range(W):
-                qfrc[dofs[w]] = -(mrf[c] * math.tanh(qvel[dofs[w]] / mrv[c]))
+                qfrc[dofs[w]] = mr_one(qvel[dofs[w]], mrf[c], mrv[c])
         if n_left:
             status[c, 3] += n_left
             return 1

@@ -20,15 +20,15 @@ import numpy as np
 
 from terramech.wheel import lookup
 
-__all__ = ["AVAILABLE", "couple", "mr_force"]
+__all__ = ["AVAILABLE", "couple", "mr_force", "mr_one"]
 
 #: Whether the coupling uses the compiled step (numba, and not switched off).
 AVAILABLE = lookup.IMPLEMENTATION == "numba"
 
 #: The compiled step, or None without numba.
 couple = None
-#: The compiled MR damper force, or None without numba.
-mr_force = None
+#: The compiled MR damper force (of all slides; of one), or None without numba.
+mr_force = mr_one = None
 
 if lookup.numba is not None:
     numba = lookup.numba
@@ -95,17 +95,21 @@ if lookup.numba is not None:
         n_left, n_nonfinite = _couple_kernel(
             xipos, bodies, qvel, dofs, h, radius, base, log_gap0, step,
             cells.n_points, columns, cells.ints, cells.floats, cells.nodes, xfrc, z,
-            out,
-            codes, flags,
+            out, codes, flags,
         )  # fmt: skip
         return z, out, codes, flags, n_left, n_nonfinite
+
+    @numba.njit(cache=True, nogil=True, inline="always")
+    def mr_one(rate, yield_force, velocity):
+        """``-F_mr tanh(v / v_mr)`` [N] of one slide (compiled, inlined)."""
+        return -(yield_force * math.tanh(rate / velocity))
 
     @numba.njit(cache=True, nogil=True)
     def _mr_kernel(rate, f, vm, out):
         n, W = rate.shape
         for c in range(n):
             for w in range(W):
-                out[c, w] = -(f[c] * math.tanh(rate[c, w] / vm[c]))
+                out[c, w] = mr_one(rate[c, w], f[c], vm[c])
 
     def mr_force(rate, yield_force, velocity):
         """``-F_mr tanh(v / v_mr)`` [N], (n, W), with the C library's tanh.

@@ -373,12 +373,10 @@ def simulate_copies(
         batch = mujoco.batch.Batch(models[0], n, nthread=nthread, persistent=True)
         batch.set_models(models)
         qpos, qvel = batch.bind("qpos"), batch.bind("qvel")
-        xfrc, qfrc = batch.bind("xfrc_applied"), batch.bind("qfrc_applied")
         counters = batch.warning  # (n, mjNWARNING, 2): lastinfo, number; live
         wheel_height, warm = rest_wheel_heights(vehicle_all, ground_all, heights[0])
         messages = _rest(copies, models, names, wheel_height, qpos, qvel)
         batch.forward(stage=_VEL)
-        xipos = batch.bind("xipos")
         ruts = track_ruts(vehicle_all, ground_all, run, n)
         coupling = CarCoupling(names, vehicle_all, ground_all, warm, ruts)
         in_c = _in_c(coupling, run.integrator, compiled)
@@ -392,35 +390,10 @@ def simulate_copies(
             )  # fmt: skip
             active = np.flatnonzero(running)
         else:
-            n_valid = np.zeros(n, dtype=int)
-            active = None if running.all() else np.flatnonzero(running)
-            report = max(1, run.n_steps // 100)
-            for k in range(run.n_steps + 1):
-                if seen:  # a warning arrived in the last step: whose?
-                    seen.clear()
-                    t = k * run.timestep
-                    active = _stop_warned(
-                        running, counters, models, messages, t, active
-                    )
-                if active is not None and active.size == 0:
-                    break
-                step = coupling.step(xipos, qvel, heights[k], xfrc, qfrc,
-                                     None if active is None else running,
-                                     time=k * run.timestep)  # fmt: skip
-                if not step.sound:
-                    bad = running & step.failed()
-                    for i in np.flatnonzero(bad):
-                        messages[i] = step.message(int(i), float(k * run.timestep))
-                    active = _stop(running, bad, active)
-                    if active is not None and active.size == 0:
-                        break
-                if k % every == 0:
-                    rec.add(qpos, step)
-                    n_valid[running] = k // every + 1
-                if k < run.n_steps:
-                    _advance(batch, active)
-                if progress is not None and (k % report == 0 or k == run.n_steps):
-                    progress(k / run.n_steps)
+            n_valid, active = _run_loop(
+                batch, models, coupling, heights, every, run.timestep, running,
+                messages, rec, seen, progress,
+            )  # fmt: skip
         # Warnings that reached another handler than ours: the step is unknown.
         _stop_warned(running, counters, models, messages, None, active)
     written = rec.n_recorded
@@ -433,6 +406,49 @@ def simulate_copies(
         kinematics,
     )  # fmt: skip
     return _copies_result(time, arrays, messages, n_valid, every)
+
+
+def _run_loop(batch, models, coupling, heights, every, timestep, running, messages,
+              rec, seen, progress):  # fmt: skip
+    """:func:`simulate_copies`' Python loop: the coupling between MuJoCo's steps.
+
+    Returns:
+        ``(n_valid, active)``: the samples each copy recorded, and the copies
+        still running (None: all).
+    """
+    n = running.size
+    n_steps = heights.shape[0] - 1
+    qpos, qvel, xipos = batch.bind("qpos"), batch.bind("qvel"), batch.bind("xipos")
+    xfrc, qfrc = batch.bind("xfrc_applied"), batch.bind("qfrc_applied")
+    counters = batch.warning
+    n_valid = np.zeros(n, dtype=int)
+    active = None if running.all() else np.flatnonzero(running)
+    report = max(1, n_steps // 100)
+    for k in range(n_steps + 1):
+        if seen:  # a warning arrived in the last step: whose?
+            seen.clear()
+            t = k * timestep
+            active = _stop_warned(running, counters, models, messages, t, active)
+        if active is not None and active.size == 0:
+            break
+        step = coupling.step(xipos, qvel, heights[k], xfrc, qfrc,
+                             None if active is None else running,
+                             time=k * timestep)  # fmt: skip
+        if not step.sound:
+            bad = running & step.failed()
+            for i in np.flatnonzero(bad):
+                messages[i] = step.message(int(i), float(k * timestep))
+            active = _stop(running, bad, active)
+            if active is not None and active.size == 0:
+                break
+        if k % every == 0:
+            rec.add(qpos, step)
+            n_valid[running] = k // every + 1
+        if k < n_steps:
+            _advance(batch, active)
+        if progress is not None and (k % report == 0 or k == n_steps):
+            progress(k / n_steps)
+    return n_valid, active
 
 
 #: MuJoCo's calls of the control callback per step, by integrator.

@@ -39,6 +39,7 @@ from terramech.vehicle.data_layout import layout
 from terramech.vehicle.model import CarModel
 from terramech.vehicle.recorder import Recorder
 from terramech.vehicle.result import failure_message, not_finite_message
+from terramech.vehicle.run import RK4_HALF_STEPS
 from terramech.vehicle.simulate import warning_message
 from terramech.wheel.state import VALUE_FIELDS, unpack_state
 
@@ -184,7 +185,7 @@ class CallbackBatch:
         k, stage = divmod(j, self.stages)
         if self.stages == 1:
             return k * timestep
-        return (2 * k + (0, 1, 1, 2)[stage]) * 0.5 * timestep
+        return (2 * k + RK4_HALF_STEPS[stage]) * 0.5 * timestep
 
     def message(self, c: int, timestep: float, model, counters) -> str:
         """Why copy c stopped."""
@@ -316,7 +317,8 @@ def _take_stopped(context: CallbackBatch, userdata, running) -> None:
         c, error = context.errors[0]
         raise RuntimeError(f"copy {c}: the direct solve raised {error!r}") from error
     status = context.status
-    reset = running & (userdata[:, 0] != kernel.MAGIC) & (status[:, 0] == 0)
+    reset = running & (userdata[:, 0] != kernel.MAGIC)
+    reset &= status[:, 0] == kernel.RUNNING
     for c in np.flatnonzero(reset):
         status[c, 0] = kernel.RESET
         status[c, 1] = int(status[c, 2]) // context.stages + 1

@@ -30,6 +30,7 @@ __all__ = [
     "INTEGRATORS",
     "MAX_DURATION",
     "MAX_STEPS",
+    "RK4_HALF_STEPS",
     "Run",
     "check_drive",
     "prescribed_kinematics",
@@ -42,6 +43,9 @@ __all__ = [
 
 #: MuJoCo integrators a :class:`Run` can use.
 INTEGRATORS = ("euler", "rk4")
+#: RK4's stage j of step k runs at half step ``2 k + RK4_HALF_STEPS[j]``
+#: (``t_k + c_j dt`` with c = 0, 1/2, 1/2, 1).
+RK4_HALF_STEPS = (0, 1, 1, 2)
 
 #: How the car is driven (docs/model.md §17): pushed along at the run's
 #: speed and the tire's slip (the paper's car), by a torque on every wheel,

@@ -64,6 +64,7 @@ from terramech.vehicle.recorder import Recorder
 from terramech.vehicle.rest import rest_wheel_heights
 from terramech.vehicle.result import CarResult, RunStopped, SimulationError
 from terramech.vehicle.run import (
+    RK4_HALF_STEPS,
     Run,
     prescribed_kinematics,
     run_inputs,
@@ -386,7 +387,6 @@ def _run_rk4(
     model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
     half = np.arange(2 * run.n_steps + 1) * (0.5 * run.timestep)
     heights = terrain_at(hf, vehicle, run, half)
-    stage_offset = (0, 1, 1, 2)
     calls = 0
     message = None
 
@@ -399,7 +399,7 @@ def _run_rk4(
             message = own_warning(m, d, seen, t)
             if message is not None:
                 raise RunStopped
-        half_steps = 2 * k + stage_offset[j]
+        half_steps = 2 * k + RK4_HALF_STEPS[j]
         message = hook(d, heights[half_steps], j == 0, half_steps * 0.5 * run.timestep)
         if message is not None:
             raise RunStopped

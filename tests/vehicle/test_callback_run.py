@@ -32,8 +32,6 @@ from terramech.wheel.ground import SoilGround
 from terramech.wheel.soil import Soil
 from terramech.wheel.table import WheelTable
 
-pytestmark = pytest.mark.skipif(not kernel.AVAILABLE, reason="needs numba")
-
 HF = run_heightfield(Sinusoidal(), Vehicle(cargo_mass=2000.0), Run(duration=0.35))
 # Failures found by scanning the spring on soil: at 1e16 N/m MuJoCo resets
 # the copy a step in (a huge acceleration), at 1e9 N/m the wheel's root find
