@@ -796,7 +796,9 @@ def timed(name, func):
             marks[name] += time.perf_counter() - t
     return wrapper
 sim._run_euler = timed("loop", sim._run_euler)
+t = time.perf_counter()  # matplotlib and the figures' code: the plots' share
 import terramech.viz.plots as plots
+marks["plots"] += time.perf_counter() - t
 plots.plot_run = timed("plots", plots.plot_run)
 from terramech.cli.main import main
 with tempfile.TemporaryDirectory() as out:

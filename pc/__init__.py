@@ -14,35 +14,38 @@ Typical use::
 Expansions are built in the standard variables (``U(-1, 1)`` with
 orthonormal Legendre polynomials, ``N(0, 1)`` with orthonormal probabilists'
 Hermite polynomials); physical units appear only in the points.
+
+The names load on first use (PEP 562): ``import pc`` costs nothing until a
+name is read, so a program that only might need chaos (one deterministic
+run) does not pay scipy.special's 0.1 s import.
 """
 
-from pc.adaptive import AdaptiveGrid, adaptive_reach
-from pc.distributions import Joint, Marginal, Normal, Uniform
-from pc.expansion import Expansion, fit_collocation, fit_quadrature, n_terms
-from pc.polynomials import evaluate_basis, multi_indices, orthonormal
-from pc.quadrature import Grid, sparse_grid, tensor_grid
-from pc.rules import clenshaw_curtis, gauss, genz_keister
-from pc.sampling import unit_samples
+from __future__ import annotations
 
-__all__ = [
-    "AdaptiveGrid",
-    "Expansion",
-    "Grid",
-    "Joint",
-    "Marginal",
-    "Normal",
-    "Uniform",
-    "adaptive_reach",
-    "clenshaw_curtis",
-    "evaluate_basis",
-    "fit_collocation",
-    "fit_quadrature",
-    "gauss",
-    "genz_keister",
-    "multi_indices",
-    "n_terms",
-    "orthonormal",
-    "sparse_grid",
-    "tensor_grid",
-    "unit_samples",
-]
+import importlib
+
+_EXPORTS = {
+    "pc.adaptive": ("AdaptiveGrid", "adaptive_reach"),
+    "pc.distributions": ("Joint", "Marginal", "Normal", "Uniform"),
+    "pc.expansion": ("Expansion", "fit_collocation", "fit_quadrature", "n_terms"),
+    "pc.polynomials": ("evaluate_basis", "multi_indices", "orthonormal"),
+    "pc.quadrature": ("Grid", "sparse_grid", "tensor_grid"),
+    "pc.rules": ("clenshaw_curtis", "gauss", "genz_keister"),
+    "pc.sampling": ("unit_samples",),
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'pc' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # the next read costs nothing
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

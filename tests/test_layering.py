@@ -282,3 +282,26 @@ def test_a_single_runs_plots_load_no_study_code():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True,
                           text=True, timeout=120, check=True)  # fmt: skip
     assert json.loads(done.stdout) == []
+
+
+@pytest.mark.subprocess
+def test_a_single_run_writes_its_results_without_xarray_or_scipy_special(tmp_path):
+    """``terramech run`` of one scenario, figures included, loads neither
+    xarray (0.7 s, and dask.distributed with it where dask is installed: it
+    writes ``results.nc`` with netCDF4 itself) nor scipy.special (0.1 s,
+    through ``pc``, which a run without uncertainty never reads)."""
+    scenario = tmp_path / "short.toml"
+    scenario.write_text("[run]\nduration = 0.01\n")
+    code = (
+        "import json, sys\n"
+        "from terramech.cli import main\n"
+        f"assert main(['run', {str(scenario)!r}, '--out', {str(tmp_path / 'out')!r},"
+        " '--quiet']) == 0\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m in ('xarray', 'pandas',"
+        " 'dask', 'distributed', 'scipy.special', 'scipy.stats'))))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True,
+                          text=True, timeout=120, check=True)  # fmt: skip
+    assert json.loads(done.stdout) == []
+    assert (tmp_path / "out" / "results.nc").is_file()
+    assert (tmp_path / "out" / "chassis.png").is_file()

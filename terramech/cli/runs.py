@@ -68,15 +68,16 @@ def _cmd_scenarios(args) -> int:
 
 def _write_run(out, result, scenario, wall: float, terrain: dict) -> dict[str, Path]:
     """A run's results.nc and summary.json, then its figures."""
-    from terramech.study.datasets import to_dataset
+    from terramech.study.datasets import run_contents
     from terramech.study.write import write_results
-    from terramech.viz.plots import plot_run
 
-    ds = to_dataset(result, scenario, wall_time_s=wall)  # once, for both
+    contents = run_contents(result, scenario, wall_time_s=wall)  # once, for both
     paths = write_results(
-        out, result, scenario, wall_time_s=wall, terrain=terrain, dataset=ds
+        out, result, scenario, wall_time_s=wall, terrain=terrain, contents=contents
     )
-    paths.update(plot_run(ds, out))
+    from terramech.viz.plots import plot_run  # matplotlib: after the results
+
+    paths.update(plot_run(contents, out))
     return paths
 
 

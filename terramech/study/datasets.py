@@ -2,7 +2,7 @@
 
 Every recorded output and its attributes (units, long name, per wheel or
 not) come from the catalogue (:data:`terramech.vehicle.outputs.OUTPUTS`).
-``results.nc`` is CF-1.8 NetCDF (xarray with the netCDF4 engine): dimensions
+``results.nc`` is CF-1.8 NetCDF (netCDF4/HDF5): dimensions
 ``time`` and ``wheel`` (labels FL, FR, RL, RR), and for a study ``node``;
 the wheel mode as integers with CF ``flag_values`` and ``flag_meanings``;
 the scenario's TOML text as the ``scenario_toml`` attribute.
@@ -10,20 +10,26 @@ the scenario's TOML text as the ``scenario_toml`` attribute.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
+
 import numpy as np
 
 import pc
 from terramech.scenario.document import Scenario
-from terramech.study.mobility import mobility_summary, node_mobility
-from terramech.study.moments import ERROR_ESTIMATES
-from terramech.study.runner import QUANTILE_NAMES, QUANTILES, StudyResult
 from terramech.vehicle.mobility import run_mobility
 from terramech.vehicle.outputs import OUTPUTS, STATISTICS, WHEEL_LABELS
 from terramech.vehicle.result import CarResult
 from terramech.wheel.state import Mode, Status
 
+if TYPE_CHECKING:
+    from terramech.study.runner import StudyResult
+
 __all__ = [
     "WHEEL_LABELS",
+    "Contents",
+    "Variable",
+    "run_contents",
     "study_summary",
     "summary",
     "to_dataset",
@@ -57,56 +63,114 @@ def _attrs(output) -> dict:
     return {"units": output.units, "long_name": output.long_name}
 
 
-def to_dataset(result: CarResult, scenario: Scenario, *, wall_time_s: float = 0.0):
-    """A run as a labelled ``xarray.Dataset`` (dimensions time (T,) and wheel (4,)).
+class Variable(NamedTuple):
+    """One variable of a results file: its dimensions, values and attributes."""
+
+    dims: tuple[str, ...]
+    data: np.ndarray
+    attrs: dict
+
+
+@dataclass(frozen=True)
+class Contents:
+    """A results file's contents as plain arrays (no xarray needed).
+
+    What :func:`run_contents` builds and :func:`~terramech.study.netcdf.write_netcdf`
+    writes; :meth:`to_dataset` is the same as an ``xarray.Dataset``.
+    Indexing by name gives a variable's or coordinate's values, as
+    ``np.asarray(dataset[name])`` does for the dataset (the plots read either).
+
+    Attributes:
+        coords: the dimension coordinates, by name (each along its own dimension).
+        variables: the data variables, by name.
+        attrs: the file's global attributes.
+    """
+
+    coords: dict[str, Variable]
+    variables: dict[str, Variable]
+    attrs: dict
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        found = self.variables.get(name) or self.coords.get(name)
+        if found is None:
+            raise KeyError(name)
+        return found.data
+
+    def to_dataset(self):
+        """The contents as a labelled ``xarray.Dataset``."""
+        import xarray as xr
+
+        return xr.Dataset(
+            {n: xr.Variable(*v) for n, v in self.variables.items()},
+            coords={n: tuple(v) for n, v in self.coords.items()},
+            attrs=dict(self.attrs),
+        )
+
+
+def run_contents(
+    result: CarResult, scenario: Scenario, *, wall_time_s: float = 0.0
+) -> Contents:
+    """A run's ``results.nc``: dimensions time (T,) and wheel (4,).
 
     Args:
         result: the time series of a run.
         scenario: the scenario it ran.
         wall_time_s: wall-clock time of the run [s].
     """
-    import xarray as xr
-
     car = set(CarResult.car_fields())
     variables = {}
     for name, output in OUTPUTS.items():
         holder = result if output.field in car else result.wheel
-        variables[name] = xr.Variable(
+        variables[name] = Variable(
             _dims(output), np.asarray(getattr(holder, output.field)), _attrs(output)
         )
     tw = ("time", "wheel")
-    variables["mode"] = xr.Variable(
+    wheel = result.wheel
+    variables["mode"] = Variable(
         tw,
-        np.asarray(result.wheel.mode, dtype=np.int8),
+        np.asarray(wheel.mode, dtype=np.int8),
         {"long_name": "wheel model in use", **_flags()},
     )
-    variables["converged"] = xr.Variable(
+    variables["converged"] = Variable(
         tw,
-        np.asarray(result.wheel.converged, dtype=np.int8),
+        np.asarray(wheel.converged, dtype=np.int8),
         {"long_name": "root finds converged (1) or not (0)", "units": "1"},
     )
-    variables["status"] = xr.Variable(
+    variables["status"] = Variable(
         tw,
-        np.asarray(result.wheel.status, dtype=np.int8),
+        np.asarray(wheel.status, dtype=np.int8),
         {"long_name": "wheel solve status", **_status_flags()},
     )
-    return xr.Dataset(
-        variables,
-        coords={
-            "time": ("time", result.time, {"units": "s", "long_name": "time"}),
-            "wheel": ("wheel", list(WHEEL_LABELS), {"long_name": "wheel"}),
-        },
-        attrs={
-            "title": f"terramech run: {scenario.name}",
-            "Conventions": "CF-1.8",
-            "scenario_name": scenario.name,
-            "scenario_toml": scenario.text,
-            "complete": int(result.complete),
-            "message": result.message,
-            "wall_time_s": float(wall_time_s),
-            "source": _SOURCE,
-        },
-    )
+    coords = {
+        "time": Variable(
+            ("time",), np.asarray(result.time), {"units": "s", "long_name": "time"}
+        ),
+        "wheel": Variable(("wheel",), np.array(WHEEL_LABELS), {"long_name": "wheel"}),
+    }
+    attrs = {
+        "title": f"terramech run: {scenario.name}",
+        "Conventions": "CF-1.8",
+        "scenario_name": scenario.name,
+        "scenario_toml": scenario.text,
+        "complete": int(result.complete),
+        "message": result.message,
+        "wall_time_s": float(wall_time_s),
+        "source": _SOURCE,
+    }
+    return Contents(coords, variables, attrs)
+
+
+def to_dataset(result: CarResult, scenario: Scenario, *, wall_time_s: float = 0.0):
+    """A run as a labelled ``xarray.Dataset`` (dimensions time (T,) and wheel (4,)).
+
+    :func:`run_contents` as a dataset: what ``results.nc`` reads back as.
+
+    Args:
+        result: the time series of a run.
+        scenario: the scenario it ran.
+        wall_time_s: wall-clock time of the run [s].
+    """
+    return run_contents(result, scenario, wall_time_s=wall_time_s).to_dataset()
 
 
 def summary(
@@ -179,6 +243,10 @@ def to_study_dataset(result: StudyResult):
     ``<mode>_probability`` (time, wheel) for each wheel mode.
     """
     import xarray as xr
+
+    from terramech.study.mobility import node_mobility
+    from terramech.study.moments import ERROR_ESTIMATES
+    from terramech.study.runner import QUANTILE_NAMES, QUANTILES
 
     spec = result.uncertainty
     ds = xr.Dataset(
@@ -341,6 +409,9 @@ def study_summary(result: StudyResult) -> dict:
     ``go_probability`` with its accuracy, the speeds' statistics) and
     ``terrain``.
     """
+    from terramech.study.mobility import mobility_summary
+    from terramech.study.moments import ERROR_ESTIMATES
+
     spec = result.uncertainty
     failures = result.failures()
     out: dict = {

@@ -17,11 +17,13 @@ from pathlib import Path
 from terramech.files import atomic_path, write_text
 from terramech.scenario.document import Scenario
 from terramech.study.datasets import (
+    Contents,
+    run_contents,
     study_summary,
     summary,
-    to_dataset,
     to_study_dataset,
 )
+from terramech.study.netcdf import filters, write_netcdf
 from terramech.study.runner import StudyResult
 from terramech.vehicle.outputs import OUTPUTS
 from terramech.vehicle.result import CarResult
@@ -36,7 +38,7 @@ def write_results(
     *,
     wall_time_s: float,
     terrain: dict | None = None,
-    dataset=None,
+    contents: Contents | None = None,
 ) -> dict[str, Path]:
     """Write a run's ``results.nc`` and ``summary.json`` into ``out``.
 
@@ -46,9 +48,9 @@ def write_results(
         scenario: its scenario.
         wall_time_s: the simulation's wall-clock time [s].
         terrain: the terrain as driven (``terrain_info``), or None.
-        dataset: the run's :func:`~terramech.study.datasets.to_dataset`,
-            where the caller has it already (the plots read it too), or
-            None to build it.
+        contents: the run's :func:`~terramech.study.datasets.run_contents`,
+            where the caller has them already (the plots read them too), or
+            None to build them.
 
     Returns:
         The paths written, by kind (``results``, ``summary``).
@@ -56,31 +58,22 @@ def write_results(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"results": out / "results.nc", "summary": out / "summary.json"}
-    ds = dataset
-    if ds is None:
-        ds = to_dataset(result, scenario, wall_time_s=wall_time_s)
-    with atomic_path(paths["results"]) as tmp:
-        ds.to_netcdf(tmp, engine="netcdf4", encoding=_encoding(ds, set()))
+    if contents is None:
+        contents = run_contents(result, scenario, wall_time_s=wall_time_s)
+    with atomic_path(paths["results"]) as tmp:  # netCDF4 itself: no xarray
+        write_netcdf(tmp, contents)
     text = summary(result, scenario, wall_time_s=wall_time_s, terrain=terrain)
     write_text(paths["summary"], json.dumps(text, indent=2) + "\n")
     return paths
 
 
 def _encoding(ds, compressed: set[str]) -> dict[str, dict]:
-    """Fletcher-32 checksums on every numeric variable; zlib on ``compressed``.
-
-    With a checksum, netCDF refuses to read a variable whose bytes changed
-    on disk (a bit flip, a partial copy) instead of returning wrong numbers.
-    Strings (the messages) are variable-length and take no filter.
-    """
+    """The xarray encoding of a dataset: :func:`~terramech.study.netcdf.filters`."""
     encoding: dict[str, dict] = {}
     for name, var in {**ds.coords, **ds.data_vars}.items():
-        if var.dtype.kind not in "biufc" or var.ndim == 0:
-            continue  # HDF5 filters need chunked, non-scalar, fixed-size data
-        entry: dict = {"fletcher32": True}
-        if name in compressed:
-            entry.update(zlib=True, complevel=1, shuffle=True)
-        encoding[str(name)] = entry
+        entry = filters(var.dtype, var.ndim, name in compressed)
+        if entry:
+            encoding[str(name)] = entry
     return encoding
 
 

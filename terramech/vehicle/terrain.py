@@ -50,7 +50,6 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import ArrayLike
 
 from terramech.errors import InputError, check_integer, check_range
@@ -353,6 +352,8 @@ def _modes_1d(lo: float, hi: float, length: float, count: int) -> _Modes1D:
     root_w = np.sqrt(weights)
     matrix = root_w[:, None] * _se_kernel(nodes, nodes, length) * root_w[None, :]
     count = min(count, n)
+    import scipy.linalg  # here: 0.1 s of start-up for runs without a random field
+
     vals, vecs = scipy.linalg.eigh(matrix, subset_by_index=[n - count, n - 1])
     order = np.argsort(vals)[::-1]
     vals, vecs = vals[order], vecs[:, order]

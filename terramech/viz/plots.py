@@ -3,7 +3,9 @@
 - :func:`plot_sweep`, :func:`plot_demo`: one wheel against slip, load or
   moisture (:mod:`terramech.wheel.sweep`);
 - :func:`plot_chassis`, :func:`plot_wheel`, :func:`plot_run`: a run's
-  results dataset (:func:`terramech.study.datasets.to_dataset`);
+  results, as a dataset (:func:`terramech.study.datasets.to_dataset`, or
+  ``results.nc`` opened with xarray) or as its contents
+  (:func:`terramech.study.datasets.run_contents`: no xarray needed);
 - :func:`plot_comparison`: the MuJoCo car against the hand-coded ODE.
 """
 
@@ -138,22 +140,29 @@ def plot_demo(load_sweep: Sweep, slip_sweeps: Sequence[Sweep], path: str | os.Pa
     save_figure(fig, path)
 
 
+def _values(ds, name: str) -> np.ndarray:
+    """A variable's values, of a dataset or of its contents (``Contents``)."""
+    return np.asarray(ds[name])
+
+
 def plot_chassis(ds, path: str | os.PathLike) -> None:
     """Chassis response of a run: heave, pitch, roll and the four bounces.
 
     Args:
-        ds: a results dataset (:func:`terramech.study.datasets.to_dataset`).
+        ds: a run's results: a dataset (:func:`terramech.study.datasets.to_dataset`)
+            or its contents (:func:`terramech.study.datasets.run_contents`).
         path: the PNG file (written atomically).
     """
-    t = ds["time"].values
+    t = _values(ds, "time")
     fig, axes = figure(2, 2, (11, 7), sharex=True)
     for ax, name in zip(axes.flat[:3], ("heave", "pitch", "roll"), strict=True):
         scale, label = axis(name)
-        ax.plot(t, ds[name].values * scale)
+        ax.plot(t, _values(ds, name) * scale)
         ax.set_ylabel(label)
     scale, label = axis("bounce")
-    for k, wheel in enumerate(ds["wheel"].values):
-        axes[1, 1].plot(t, ds["bounce"].values[:, k] * scale, label=str(wheel))
+    bounce = _values(ds, "bounce")
+    for k, wheel in enumerate(_values(ds, "wheel")):
+        axes[1, 1].plot(t, bounce[:, k] * scale, label=str(wheel))
     axes[1, 1].set_ylabel(label)
     axes[1, 1].legend(ncol=4)
     for ax in axes.flat:
@@ -168,21 +177,27 @@ def plot_wheel(ds, path: str | os.PathLike, wheel: str = "FL") -> None:
     """One wheel's forces and mode over time.
 
     Args:
-        ds: a results dataset.
+        ds: a run's results (a dataset or its contents, as :func:`plot_chassis`).
         path: the PNG file (written atomically).
         wheel: FL, FR, RL or RR.
+
+    Raises:
+        ValueError: ``wheel`` is none of the run's wheels.
     """
-    w = ds.sel(wheel=wheel)
-    t = ds["time"].values
+    wheels = [str(w) for w in _values(ds, "wheel")]
+    if wheel not in wheels:
+        raise ValueError(f"wheel must be one of {wheels}; got {wheel!r}")
+    k = wheels.index(wheel)
+    t = _values(ds, "time")
     fig, axes = figure(3, 2, (11, 9), sharex=True)
     panels = ("wheel_load", "sinkage", "tractive_force", "drawbar_pull", "torque")
     for ax, name in zip(axes.flat, panels, strict=False):
         scale, label = axis(name)
-        ax.plot(t, w[name].values * scale, color="k", lw=1)
+        ax.plot(t, _values(ds, name)[:, k] * scale, color="k", lw=1)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     ax = axes.flat[5]
-    mode = w["mode"].values
+    mode = _values(ds, "mode")[:, k]
     for m, color in MODE_COLORS.items():
         on = mode == m
         if np.any(on):
@@ -228,7 +243,7 @@ def plot_run(ds, out: str | os.PathLike) -> dict[str, Path]:
     """The figures of one run into a folder: ``chassis.png`` and ``wheel_fl.png``.
 
     Args:
-        ds: a results dataset (:func:`terramech.study.datasets.to_dataset`).
+        ds: a run's results (a dataset or its contents, as :func:`plot_chassis`).
         out: the folder.
 
     Returns:

@@ -25,6 +25,7 @@ coupling.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, fields
 from typing import NamedTuple
 
@@ -465,7 +466,7 @@ class WheelTable:
         def build():
             return cls.build(tire, soil, k1, max_gap=max_gap, points=points, rtol=rtol)
 
-        if shape == ():  # one parameter set (a run's): kept on disk as well
+        if math.prod(shape) == 1:  # one parameter set (a run's): on disk as well
             return remembered(_CACHE, key, lambda: stored("wheel", key, build, cls))
         return remembered(_CACHE, key, build)
 

@@ -10,6 +10,10 @@ import xarray as xr
 
 from terramech.cli import main
 from terramech.files import atomic_path
+from terramech.scenario import parse_scenario
+from terramech.study.datasets import run_contents, to_dataset
+from terramech.study.single import run_scenario
+from terramech.study.write import write_results
 from terramech.vehicle.outputs import OUTPUTS
 from terramech.wheel import Mode
 
@@ -78,6 +82,30 @@ def test_results_nc_is_labelled(short_run):
         # A heavy-cargo wheel (about 10 kN static) runs flexible (docs/model.md §8).
         assert np.all(ds["mode"].sel(wheel="FL").values == Mode.FLEXIBLE)
         np.testing.assert_allclose(ds["time"].values[-1], 0.2)
+
+
+def test_results_nc_reads_back_as_the_runs_dataset(tmp_path):
+    """results.nc is written with netCDF4 itself (no xarray): xarray reads it
+    back as :func:`to_dataset` builds it, values, attributes and all, and
+    every numeric variable carries its Fletcher-32 checksum."""
+    import netCDF4
+
+    scenario = parse_scenario("[vehicle]\ncargo_mass = 2000\n" + SHORT, "heavy")
+    result, wall, terrain = run_scenario(scenario)
+    paths = write_results(tmp_path, result, scenario, wall_time_s=wall, terrain=terrain)
+    expected = to_dataset(result, scenario, wall_time_s=wall)
+    with xr.open_dataset(paths["results"]) as ds:
+        xr.testing.assert_identical(ds.load(), expected)
+        for name in [*ds.data_vars, "time"]:
+            assert ds[name].dtype == expected[name].dtype, name
+    with netCDF4.Dataset(paths["results"]) as nc:
+        assert nc.data_model == "NETCDF4"
+        for name, var in nc.variables.items():
+            assert var.filters()["fletcher32"] == (name != "wheel"), name
+    contents = run_contents(result, scenario, wall_time_s=wall)
+    np.testing.assert_array_equal(contents["sinkage"], expected["sinkage"].values)
+    with pytest.raises(KeyError):
+        contents["no_such_output"]
 
 
 def test_summary_and_plots(short_run):

@@ -102,3 +102,21 @@ def test_the_folder_by_default_and_without_a_home(monkeypatch, tmp_path):
 
     monkeypatch.setattr(Path, "home", staticmethod(no_home))
     assert disk_cache.cache_folder() is None
+
+
+def test_a_runs_table_is_kept_on_disk(folder, monkeypatch):
+    """A single run's coupling asks for its table with k1 of shape (1, 1)
+    (one copy, four wheels): one parameter set, kept on disk like a scalar
+    one, so the next ``terramech run`` loads it instead of building it."""
+    soil = Soil.michigan_sandy_loam(20.0)
+    built = WheelTable.cached(Tire(), soil, np.full((1, 1), 250e3))
+    assert built.set_shape == (1, 1)
+    assert len(list(folder.glob("wheel-*.pkl"))) == 1
+    monkeypatch.setattr(table, "_CACHE", {})
+    calls = _counting_builds(monkeypatch, WheelTable)
+    loaded = WheelTable.cached(Tire(), soil, np.full((1, 1), 250e3))
+    assert calls == [] and loaded.set_shape == (1, 1)
+    gap = np.linspace(1e-3, 0.2, 50)[None, :]
+    np.testing.assert_array_equal(built.solve(gap).load, loaded.solve(gap).load)
+    WheelTable.cached(Tire(), soil, np.full((2, 1), 250e3))  # two sets: memory only
+    assert len(list(folder.glob("wheel-*.pkl"))) == 1
