@@ -421,9 +421,10 @@ def bench_memory(small: int, large: int, duration: float) -> dict[str, float]:
 def bench_fallbacks(samples: int, duration: float) -> dict[str, float]:
     """Wheel-steps left by the table to the direct solve in a wet heavy study.
 
-    Counted where the coupling hands them to
-    :meth:`~terramech.wheel.table.WheelTable.complete` (compiled and numpy
-    paths alike), over every wheel of every node and the deterministic run.
+    Counted where :meth:`~terramech.wheel.table.WheelTable.complete` solves
+    them (compiled and numpy paths alike; a lazy table's cells built on the
+    way are not direct solves), over every wheel of every node and the
+    deterministic run.
     """
     from terramech.scenario.parse import load_scenario, parse_scenario
     from terramech.study.runner import run_study
@@ -435,18 +436,18 @@ def bench_fallbacks(samples: int, duration: float) -> dict[str, float]:
     ).replace("duration = 5.0", f"duration = {duration}")
     scenario = parse_scenario(text, name="heavy-wet")
     left = 0
-    complete = WheelTable.complete
+    direct = WheelTable._direct  # the direct solves themselves
 
-    def counting(self, gap, values, codes, flags, warm_start=None, base=None):
+    def counting(self, idx, *args):
         nonlocal left
-        left += int(np.count_nonzero(~flags[0]))
-        return complete(self, gap, values, codes, flags, warm_start, base)
+        left += int(np.size(idx))
+        return direct(self, idx, *args)
 
-    WheelTable.complete = counting
+    WheelTable._direct = counting
     try:
         study = run_study(scenario)
     finally:
-        WheelTable.complete = complete
+        WheelTable._direct = direct
     total = (study.nodes.n_nodes + 1) * 4 * scenario.run.n_steps
     return {"direct_fallback_share": left / total, "direct_fallback_wheel_steps": left}
 

@@ -45,6 +45,7 @@ __all__ = [
     "lookup_numpy",
     "lookup_one",
     "lookup_rows",
+    "switch_nodes",
 ]
 
 _STENCIL = np.arange(4)
@@ -105,9 +106,12 @@ class Cells:
     n_points: int
     ints: np.ndarray = field(repr=False)
     floats: np.ndarray = field(repr=False)
+    _writable: dict | None = field(default=None, repr=False)
 
     @classmethod
-    def of(cls, mode, offset, switch, good, switch_values, log_gap0, step) -> Cells:
+    def of(
+        cls, mode, offset, switch, good, switch_values, log_gap0, step, capacity=None
+    ) -> Cells:
         """From a table's (P, K) modes and (P, K - 1) offsets, switches and flags.
 
         Args:
@@ -116,14 +120,19 @@ class Cells:
             switch: (P, K - 1) the switch gaps [m], NaN where none.
             good: (P, K - 1) certified.
             switch_values: (J, 2, F) the fields at each switch, from below
-                and from above, for the J switch cells in flat order.
+                and from above, for the J switch cells in flat order (more
+                rows are ignored).
             log_gap0: log of the first grid gap.
             step: the grid step in log(gap).
+            capacity: for a table that adds cells later (:meth:`fill`): the
+                rows of ``nodes`` to hold (at least J); None: the cells are
+                final.
 
         The compiled lookup takes the cells packed in three arrays, ``ints``
         (5, n): start, mode, upper mode, good, switch index; ``floats``
         (2, n): shift, switch; and ``nodes``. The named attributes are views
-        of them.
+        of them. Every array is read-only; cells that :meth:`fill` adds later
+        are written through private writable views.
         """
         P, K = mode.shape
         cells = np.arange(K - 1)
@@ -148,27 +157,78 @@ class Cells:
         cell_of = flat_switch % (K - 1)
         at = (np.log(switch.reshape(-1)[flat_switch]) - log_gap0) / step - cell_of
         values = np.asarray(switch_values, dtype=float)
-        F = values.shape[-1]
-        values = values.reshape(flat_switch.size, 2, F)
-        nodes = np.empty((flat_switch.size, 2, 2 * SWITCH_NODES + F))
-        for b, fixed in enumerate(_BRANCH_NODES):
-            x = np.stack(
-                [at if v is None else np.full(at.shape, v) for v in fixed], axis=-1
-            )  # (J, 4)
-            diff = x[:, :, None] - x[:, None, :]
-            diff[:, np.arange(4), np.arange(4)] = 1.0
-            nodes[:, b, :4] = x
-            nodes[:, b, 4:8] = 1.0 / np.prod(diff, axis=2)
-            nodes[:, b, 8:] = values[:, b]
+        J, F = flat_switch.size, values.shape[-1]
+        rows = J if capacity is None else max(J, int(capacity))
+        nodes = np.zeros((rows, 2, 2 * SWITCH_NODES + F))
+        nodes[:J] = switch_nodes(at, values[:J].reshape(J, 2, F))
         fast = (good & ~has_switch).reshape(-1)
-        for array in (ints, floats, fast, nodes):
+        numpy_side = {
+            "mode": ints[1].astype(np.int8),
+            "upper_mode": ints[2].astype(np.int8),
+            "good": ints[3].astype(bool),
+        }
+        arrays = {"ints": ints, "floats": floats, "fast": fast, "nodes": nodes}
+        arrays.update(numpy_side)
+        growing = capacity is not None
+        writable = {k: v[...] for k, v in arrays.items()} if growing else None
+        for array in arrays.values():
             array.setflags(write=False)
         return cls(
-            start=ints[0], mode=ints[1].astype(np.int8),
-            upper_mode=ints[2].astype(np.int8), good=ints[3].astype(bool),
-            shift=floats[0], switch=floats[1], fast=fast, index=ints[4],
-            nodes=nodes, n_points=K, ints=ints, floats=floats,
+            start=ints[0], shift=floats[0], switch=floats[1], index=ints[4],
+            nodes=nodes, n_points=K, ints=ints, floats=floats, fast=fast,
+            _writable=writable, **numpy_side,
         )  # fmt: skip
+
+    def fill(self, flat, ints, floats, rows, nodes) -> None:
+        """Write cells that were not built yet (a table built as wheels reach it).
+
+        Everything but the certification first, the certification last: a
+        lookup that reads a cell while it is written (on another of
+        MuJoCo's threads) finds it not certified and leaves its wheel to the
+        table's :meth:`~terramech.wheel.table.WheelTable.complete`.
+
+        Args:
+            flat: (m,) the flat cells.
+            ints: (5, m) their start, mode, upper mode, certification and
+                switch row (``rows``' entries, or -1).
+            floats: (2, m) their shift and switch gap.
+            rows: (J,) the rows of ``nodes`` of their switch cells.
+            nodes: (J, 2, 8 + F) those rows (:func:`switch_nodes`).
+
+        Raises:
+            ValueError: the cells are final (built without ``capacity``).
+        """
+        w = self._writable
+        if w is None:
+            raise ValueError("these cells are final: build them with a capacity")
+        w["nodes"][rows] = nodes
+        w["floats"][:, flat] = floats
+        for r in (0, 1, 2, 4):
+            w["ints"][r, flat] = ints[r]
+        w["mode"][flat], w["upper_mode"][flat] = ints[1], ints[2]
+        good = ints[3].astype(bool)
+        w["fast"][flat] = good & (ints[4] < 0)
+        w["good"][flat] = good
+        w["ints"][3, flat] = ints[3]  # last: the cells answer from here on
+
+
+def switch_nodes(at: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Switch cells' packed rows (J, 2, 8 + F), below and above the switch.
+
+    Args:
+        at: (J,) each switch's position in its cell, in cell units.
+        values: (J, 2, F) the fields at each switch, from below and above.
+    """
+    J, _, F = values.shape
+    nodes = np.empty((J, 2, 2 * SWITCH_NODES + F))
+    for b, fixed in enumerate(_BRANCH_NODES):
+        x = np.stack([at if v is None else np.full(at.shape, v) for v in fixed], -1)
+        diff = x[:, :, None] - x[:, None, :]  # (J, 4, 4)
+        diff[:, np.arange(4), np.arange(4)] = 1.0
+        nodes[:, b, :4] = x
+        nodes[:, b, 4:8] = 1.0 / np.prod(diff, axis=2)
+        nodes[:, b, 8:] = values[:, b]
+    return nodes
 
 
 def interpolate(columns: np.ndarray, start: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -418,6 +418,7 @@ def solve_gap(
     rtol: float = DEFAULT_RTOL,
     quadrature_points: int = QUADRATURE_POINTS,
     compaction: ArrayLike | None = None,
+    modes_only: bool = False,
 ) -> WheelState:
     """One wheel, one step: the tire spring and the soil solved together.
 
@@ -440,6 +441,10 @@ def solve_gap(
         compaction: the compaction depth z_u [m] of the rut each wheel runs
             in (docs/model.md §15), broadcasting against ``gap``; None or 0:
             virgin soil.
+        modes_only: stop once every wheel's mode is known (after step 4's
+            test, before its deflection is solved): the flexible tires' other
+            fields are then the rigid solution's. Where the mode changes is
+            all a search for it needs (about a third of the cost).
 
     Returns:
         The wheel state; ``load`` is the tire force k1 (gap - sinkage) [N].
@@ -507,6 +512,9 @@ def solve_gap(
     if flex_local.size == 0:
         return out.state(shape)
     idx = on[flex_local]
+    if modes_only:
+        out.codes[0, idx] = Mode.FLEXIBLE
+        return out.state(shape)
     W_full = np.zeros(m)
     N0_full = np.zeros(m)
     z0_full = np.zeros(m)

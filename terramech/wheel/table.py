@@ -26,6 +26,7 @@ coupling.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field, fields
 from typing import NamedTuple
 
@@ -48,7 +49,14 @@ from terramech.wheel.state import (
 )
 from terramech.wheel.tire import Tire
 
-__all__ = ["CELL_RTOL", "TABLE_POINTS", "LookupArrays", "WheelTable", "remembered"]
+__all__ = [
+    "CELL_RTOL",
+    "LAZY_BLOCK",
+    "TABLE_POINTS",
+    "LookupArrays",
+    "WheelTable",
+    "remembered",
+]
 
 #: Default number of grid points in log(gap): 1e-6 m to R/2 in steps of
 #: about 1 % (the README's Performance section says how it was chosen).
@@ -143,8 +151,10 @@ def _stencils(mode: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return offset, good
 
 
-def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple:
+def _switches(mode, ok, grid, tire, soil, k1, rtol, mask=None) -> tuple:
     """Locate the gap of each change of mode inside a cell, by bisection.
+
+    Only in the cells ``mask`` ((P, K - 1), or None: every cell).
 
     Returns:
         switch (P, K - 1): the gap [m] of the change (NaN where none);
@@ -157,7 +167,8 @@ def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple:
     switch = np.full((P, K - 1), np.nan)
     fits = np.zeros((P, K - 1), dtype=bool)
     sound = ok[:, :-1] & ok[:, 1:]
-    p, c = np.nonzero(sound & (mode[:, :-1] != mode[:, 1:]))
+    change = sound & (mode[:, :-1] != mode[:, 1:])
+    p, c = np.nonzero(change if mask is None else change & mask)
     if p.size == 0:
         return switch, fits, np.zeros((0, 2, len(_FIELDS)))
     same = (mode[:, :-1] == mode[:, 1:]) & sound
@@ -174,7 +185,9 @@ def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple:
     low_mode = mode[p, c]
     for _ in range(30):  # 2^-30 of a 2 % cell: the switch to 2e-11 of the gap
         mid = 0.5 * (lo + hi)
-        state = solve_gap(np.exp(mid), sub_tire, sub_soil, k1[p, 0], rtol=rtol)
+        state = solve_gap(
+            np.exp(mid), sub_tire, sub_soil, k1[p, 0], rtol=rtol, modes_only=True
+        )
         stays = state.mode == low_mode
         lo, hi = np.where(stays, mid, lo), np.where(stays, hi, mid)
     switch[p, c] = np.exp(hi)
@@ -184,6 +197,41 @@ def _switches(mode, ok, grid, tire, soil, k1, rtol) -> tuple:
     ]
     at = np.stack([np.stack([getattr(st, f) for f in _FIELDS], -1) for st in sides], 1)
     return switch, fits, at
+
+
+#: A table built as wheels reach it (:meth:`WheelTable.build` with ``lazy``)
+#: builds cells in blocks of this many, with the blocks on either side:
+#: about 190 cells (a gap range of 1:7) the first time a wheel arrives.
+LAZY_BLOCK = 64
+
+#: Rows for switch nodes a lazy table holds per parameter set (a set has one
+#: change of mode, rigid to flexible, in every case measured); switch cells
+#: beyond them are solved directly.
+SWITCH_ROWS_PER_SET = 4
+
+
+class _Growth:
+    """What a lazily built table knows of its cells, and how it writes them.
+
+    Attributes:
+        grid: (K,) the grid gaps [m].
+        arrays: writable views of the table's read-only arrays, by field
+            (``columns`` for ``values``).
+        computed: (P, K) which grid points are solved; ok: (P, K) which of
+            them converged with status OK.
+        built: (P, ceil((K - 1) / LAZY_BLOCK)) which blocks of cells are built.
+        n_switches: the rows of ``switch_values`` in use.
+        lock: held while cells are built (MuJoCo's threads may ask at once).
+    """
+
+    def __init__(self, grid: np.ndarray, arrays: dict):
+        P, K = arrays["mode"].shape
+        self.grid, self.arrays = grid, arrays
+        self.computed = np.zeros((P, K), dtype=bool)
+        self.ok = np.zeros((P, K), dtype=bool)
+        self.built = np.zeros((P, -(-(K - 1) // LAZY_BLOCK)), dtype=bool)
+        self.n_switches = 0
+        self.lock = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -233,6 +281,70 @@ def _certify(probe, flat, log_lo, step, columns, cells, tire, soil, k1, rtol):
     scale = _scales(exact.T, sub_tire).T
     error = np.abs(guess - exact) <= CELL_RTOL * scale
     return np.all(error, axis=0) & (np.asarray(check.mode) == guess_mode)
+
+
+def _finish(grid, columns, mode, ok, tire, soil, k1, rtol, log0, step, mask=None):
+    """Each cell's stencil, switch and certification, from the grid points.
+
+    For P parameter sets of K grid points; only the cells ``mask``
+    ((P, K - 1), or None: every cell) are certified and searched for a
+    switch, and each needs the grid points from two below it to three above
+    it (its stencils' and its switch test's): a table built as wheels reach
+    its cells (:meth:`WheelTable.build` with ``lazy``) finishes a few
+    blocks of cells at a time, the same numbers as all at once.
+
+    Args:
+        grid: (K,) the grid gaps [m].
+        columns: (F, P, K) the fields at the grid points.
+        mode: (P, K) their modes.
+        ok: (P, K) whether they converged with status OK.
+        tire: the P sets' tires, fields (P, 1).
+        soil: their soils, fields (P, 1).
+        k1: (P, 1) their tire stiffnesses [N/m].
+        rtol: the build's load tolerance.
+        log0: the grid's first log(gap).
+        step: its step in log(gap).
+        mask: the cells to finish, or None.
+
+    Returns:
+        ``(offset, good, switch, switch_values, sound)`` as
+        :class:`WheelTable`'s fields; outside ``mask`` ``good`` is False
+        and ``switch`` NaN.
+    """
+    offset, good = _stencils(mode, ok)
+    switch, sw_good, switch_values = _switches(
+        mode, ok, grid, tire, soil, k1, rtol, mask
+    )
+    good = np.where(np.isnan(switch), good, sw_good)
+    if mask is not None:
+        good &= mask
+    # Certify every cell where interpolation errs most: at its midpoint,
+    # and in a switch cell at the middle of each side of the switch. A
+    # cell whose interpolant misses the direct solve there by more than
+    # CELL_RTOL (or gets the mode wrong) is solved directly. The check
+    # runs the lookup that solve runs.
+    cells = Cells.of(mode, offset, switch, good, switch_values, log0, step)
+    flat_columns = columns.reshape(len(_FIELDS), -1)
+    n_cells = mode.shape[1] - 1
+    log_lo = log0 + step * np.broadcast_to(np.arange(n_cells), good.shape)
+    across = ~np.isnan(switch)
+    log_sw = np.log(np.where(across, switch, 1.0))
+    # One probe per cell: the midpoint (the lower side's middle in a
+    # switch cell); then the upper side's middle of the switch cells.
+    first = np.where(across, 0.5 * (log_lo + log_sw), log_lo + 0.5 * step)
+    todo = np.arange(good.size) if mask is None else np.flatnonzero(mask)
+    good.ravel()[todo] &= _certify(
+        first.ravel()[todo], todo, log_lo.ravel()[todo], step, flat_columns,
+        cells, tire, soil, k1, rtol,
+    )  # fmt: skip
+    flat = np.flatnonzero(across)
+    if flat.size:
+        upper = 0.5 * (log_sw + log_lo + step).ravel()[flat]
+        fits = _certify(upper, flat, log_lo.ravel()[flat], step, flat_columns,
+                        cells, tire, soil, k1, rtol)  # fmt: skip
+        good.ravel()[flat] &= fits
+    sound = ok[:, :-1] & ok[:, 1:]
+    return offset, good, switch, switch_values, sound
 
 
 def _columns(obj, names: tuple[str, ...], shape: tuple[int, ...]) -> dict:
@@ -298,6 +410,7 @@ class WheelTable:
     cells: Cells = field(init=False, repr=False)
     columns: np.ndarray = field(init=False, repr=False)
     _bases: dict = field(default_factory=dict, init=False, repr=False)
+    _growth: _Growth | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         cells = Cells.of(
@@ -319,6 +432,7 @@ class WheelTable:
         max_gap: float | None = None,
         points: int = TABLE_POINTS,
         rtol: float = DEFAULT_RTOL,
+        lazy: bool = False,
     ) -> WheelTable:
         """Tabulate the wheel response for every parameter set.
 
@@ -330,6 +444,11 @@ class WheelTable:
                 tire radius. Larger gaps are solved directly.
             points: grid points K (>= 8).
             rtol: load tolerance of the underlying solves.
+            lazy: build no cell now, but each block of cells (and its
+                neighbours) when a lookup first reaches it, in
+                :meth:`complete`: the numbers of the table built at once,
+                bit for bit, for the cost of the cells the wheels reach (a
+                wheel of a 5 s run reaches 30 to 200 of the 1199 cells).
 
         Returns:
             The table.
@@ -373,6 +492,13 @@ class WheelTable:
         gaps = np.exp(log0 + step * np.arange(int(points)))[None, :]
         grid = np.broadcast_to(gaps, (P, int(points)))
         tight = min(rtol, _BUILD_RTOL)
+        fields_ = {
+            "tire": sets_tire, "soil": sets_soil, "tire_stiffness": k1_sets,
+            "set_shape": tuple(shape), "set_index": set_index, "log_gap0": log0,
+            "step": step, "rtol": rtol,
+        }  # fmt: skip
+        if lazy:
+            return cls._empty(gaps[0], fields_)
         state = solve_gap(grid, sets_tire, sets_soil, k1_sets, rtol=tight)
         # Field-major storage: each lookup gathers (F, 4, m) and every field
         # of the result is a contiguous row. ``values`` is its (P, K, F) view.
@@ -380,56 +506,134 @@ class WheelTable:
         values = np.moveaxis(columns, 0, -1)
         mode = np.asarray(state.mode)
         ok = np.asarray(state.converged) & (np.asarray(state.status) == Status.OK)
-        offset, good = _stencils(mode, ok)
-        switch, sw_good, switch_values = _switches(
-            mode, ok, gaps[0], sets_tire, sets_soil, k1_sets, tight
-        )
-        good = np.where(np.isnan(switch), good, sw_good)
-        # Certify every cell where interpolation errs most: at its midpoint,
-        # and in a switch cell at the middle of each side of the switch. A
-        # cell whose interpolant misses the direct solve there by more than
-        # CELL_RTOL (or gets the mode wrong) is solved directly. The check
-        # runs the lookup that solve runs.
-        cells = Cells.of(mode, offset, switch, good, switch_values, log0, step)
-        flat_columns = columns.reshape(len(_FIELDS), -1)
-        n_cells = int(points) - 1
-        log_lo = log0 + step * np.broadcast_to(np.arange(n_cells), good.shape)
-        across = ~np.isnan(switch)
-        log_sw = np.log(np.where(across, switch, 1.0))
-        # One probe per cell: the midpoint (the lower side's middle in a
-        # switch cell); then the upper side's middle of the switch cells.
-        first = np.where(across, 0.5 * (log_lo + log_sw), log_lo + 0.5 * step)
-        good &= _certify(
-            first.ravel(), np.arange(good.size), log_lo.ravel(), step, flat_columns,
-            cells, sets_tire, sets_soil, k1_sets, tight,
-        ).reshape(good.shape)  # fmt: skip
-        flat = np.flatnonzero(across)
-        if flat.size:
-            upper = 0.5 * (log_sw + log_lo + step).ravel()[flat]
-            fits = _certify(upper, flat, log_lo.ravel()[flat], step, flat_columns,
-                            cells, sets_tire, sets_soil, k1_sets, tight)  # fmt: skip
-            good.ravel()[flat] &= fits
-        sound = ok[:, :-1] & ok[:, 1:]
+        offset, good, switch, switch_values, sound = _finish(
+            gaps[0], columns, mode, ok, sets_tire, sets_soil, k1_sets, tight, log0,
+            step,
+        )  # fmt: skip
         for array in (columns, mode, good, offset, switch, sound, set_index,
                       switch_values):  # fmt: skip
             array.setflags(write=False)
         return cls(
-            tire=sets_tire,
-            soil=sets_soil,
-            tire_stiffness=k1_sets,
-            set_shape=tuple(shape),
-            set_index=set_index,
-            log_gap0=log0,
-            step=step,
-            values=values,
-            mode=mode,
-            good=good,
-            offset=offset,
-            switch=switch,
-            switch_values=switch_values,
-            sound=sound,
-            rtol=rtol,
+            values=values, mode=mode, good=good, offset=offset, switch=switch,
+            switch_values=switch_values, sound=sound, **fields_,
+        )  # fmt: skip
+
+    @classmethod
+    def _empty(cls, grid: np.ndarray, fields_: dict) -> WheelTable:
+        """A table with no cell built yet: :meth:`build` with ``lazy``."""
+        P, K, F = fields_["tire_stiffness"].shape[0], grid.size, len(_FIELDS)
+        columns = np.full((F, P, K), np.nan)
+        arrays = {
+            "columns": columns,
+            "mode": np.zeros((P, K), dtype=np.int8),
+            "good": np.zeros((P, K - 1), dtype=bool),
+            "offset": np.full((P, K - 1), -1, dtype=np.int8),
+            "switch": np.full((P, K - 1), np.nan),
+            "switch_values": np.zeros((SWITCH_ROWS_PER_SET * P, 2, F)),
+            "sound": np.zeros((P, K - 1), dtype=bool),
+        }
+        writable = {name: a[...] for name, a in arrays.items()}
+        for array in (*arrays.values(), fields_["set_index"]):
+            array.setflags(write=False)
+        arrays["values"] = np.moveaxis(arrays.pop("columns"), 0, -1)
+        table = cls(**arrays, **fields_)
+        a = table
+        cells = Cells.of(
+            a.mode, a.offset, a.switch, a.good, a.switch_values, a.log_gap0, a.step,
+            capacity=a.switch_values.shape[0],
+        )  # fmt: skip
+        object.__setattr__(table, "cells", cells)
+        object.__setattr__(table, "_growth", _Growth(grid, writable))
+        return table
+
+    @property
+    def lazy(self) -> bool:
+        """Whether cells are built as lookups reach them (:meth:`build`'s ``lazy``)."""
+        return self._growth is not None
+
+    def built(self) -> np.ndarray:
+        """(P, K - 1) which cells are built (all of them unless :attr:`lazy`)."""
+        g = self._growth
+        if g is None:
+            return np.ones(self.good.shape, dtype=bool)
+        B = LAZY_BLOCK
+        return np.repeat(g.built, B, axis=1)[:, : self.good.shape[1]]
+
+    def _grow(self, flat: np.ndarray) -> None:
+        """Build the blocks of cells around the flat cells ``flat`` not built yet.
+
+        Each cell's block of :data:`LAZY_BLOCK` cells and the blocks on either
+        side: the grid points they need, solved in one call, then their
+        stencils, switches and certification (:func:`_finish`, the numbers
+        of :meth:`build` without ``lazy``), written so that lookups on other
+        threads see a cell only once it is whole (:meth:`Cells.fill`).
+        """
+        g = self._growth
+        P, K = self.mode.shape
+        n, B = K - 1, LAZY_BLOCK
+        with g.lock:
+            sets, cell = np.divmod(np.asarray(flat, dtype=np.int64), n)
+            want = np.zeros(g.built.shape, dtype=bool)
+            for d in (-1, 0, 1):
+                want[sets, np.clip(cell // B + d, 0, want.shape[1] - 1)] = True
+            want &= ~g.built
+            if not want.any():
+                return
+            rows = np.flatnonzero(want.any(axis=1))
+            mask = np.repeat(want[rows], B, axis=1)[:, :n]  # (R, K - 1)
+            need = np.zeros((rows.size, K), dtype=bool)
+            for d in range(-2, 4):  # cell c needs the points c - 2 to c + 3
+                lo, hi = max(0, -d), min(n, K - d)
+                need[:, lo + d : hi + d] |= mask[:, lo:hi]
+            r, k = np.nonzero(need & ~g.computed[rows])
+            tight = min(self.rtol, _BUILD_RTOL)
+            if r.size:
+                p = rows[r]
+                state = solve_gap(g.grid[k], *self._sets(p), rtol=tight)
+                for f, name in enumerate(_FIELDS):
+                    g.arrays["columns"][f, p, k] = getattr(state, name)
+                g.arrays["mode"][p, k] = state.mode
+                g.ok[p, k] = np.asarray(state.converged) & (state.status == Status.OK)
+                g.computed[p, k] = True
+            tire, soil, k1 = self._sets(rows, column=True)
+            mode, ok = self.mode[rows], g.ok[rows]
+            offset, good, switch, values, sound = _finish(
+                g.grid, np.asarray(self.columns).reshape(-1, P, K)[:, rows], mode, ok,
+                tire, soil, k1, tight, self.log_gap0, self.step, mask,
+            )  # fmt: skip
+            sub = Cells.of(mode, offset, switch, good, values, self.log_gap0, self.step)
+            r, c = np.nonzero(mask)
+            p, sub_flat = rows[r], r * n + c
+            ints = np.array(sub.ints[:, sub_flat])
+            ints[0] += (p - r) * K  # a sub-table's row r is set p
+            index = ints[4]
+            across = np.flatnonzero(index >= 0)
+            free = g.arrays["switch_values"].shape[0] - g.n_switches
+            if across.size > free:  # more switches than room: solved directly
+                ints[3, across[free:]] = 0
+                ints[4, across[free:]] = -1
+                across = across[:free]
+            new = g.n_switches + np.arange(across.size)
+            g.arrays["switch_values"][new] = values[index[across]]
+            nodes = sub.nodes[index[across]]
+            ints[4, across] = new
+            g.n_switches += across.size
+            for name, array in (("offset", offset), ("switch", switch),
+                                ("sound", sound)):  # fmt: skip
+                g.arrays[name][p, c] = array[r, c]
+            self.cells.fill(p * n + c, ints, sub.floats[:, sub_flat], new, nodes)
+            g.arrays["good"][p, c] = ints[3].astype(bool)
+            g.built |= want
+
+    def _sets(self, sets: np.ndarray, column: bool = False) -> tuple:
+        """The tire, soil and k1 of parameter sets ``sets``: fields (m,), or (m, 1)."""
+        pick = (lambda a: a[sets]) if column else (lambda a: a[sets, 0])
+        tire = Tire(**{n: pick(np.asarray(getattr(self.tire, n))) for n in _TIRE})
+        soil = Soil(
+            name=self.soil.name,
+            **{n: pick(np.asarray(getattr(self.soil, n))) for n in _SOIL},
         )
+        return tire, soil, pick(self.tire_stiffness)
 
     @classmethod
     def cached(
@@ -447,7 +651,8 @@ class WheelTable:
         Many objects describing one soil and tire (one per model copy, say)
         then share one table. The cache holds the last few tables; a table
         of one parameter set is also kept on disk for the next process
-        (:mod:`terramech.wheel.disk_cache`).
+        (:mod:`terramech.wheel.disk_cache`). A table of several (a batch's,
+        a study chunk's) is built ``lazy``: only the cells its wheels reach.
         """
         k1 = np.asarray(tire_stiffness, dtype=float)
         shapes = [np.shape(getattr(tire, n)) for n in _TIRE]
@@ -463,10 +668,13 @@ class WheelTable:
         key = (shape, b"".join(np.ascontiguousarray(p).tobytes() for p in parts))
         key += (max_gap, int(points), float(rtol), soil.name)
 
-        def build():
-            return cls.build(tire, soil, k1, max_gap=max_gap, points=points, rtol=rtol)
+        one = math.prod(shape) == 1
 
-        if math.prod(shape) == 1:  # one parameter set (a run's): on disk as well
+        def build():
+            return cls.build(tire, soil, k1, max_gap=max_gap, points=points,
+                             rtol=rtol, lazy=not one)  # fmt: skip
+
+        if one:  # one parameter set (a run's): built at once and kept on disk
             return remembered(_CACHE, key, lambda: stored("wheel", key, build, cls))
         return remembered(_CACHE, key, build)
 
@@ -550,7 +758,9 @@ class WheelTable:
     def complete(self, gap, values, codes, flags, warm_start=None, base=None) -> None:
         """Solve directly, in place, the gaps :meth:`lookup` left (finite gaps).
 
-        Gaps beyond the grid or in a cell that failed its certification;
+        A lazy table first builds the cells the gaps reached and answers
+        those from them. Then the direct solve: gaps beyond the grid or in a
+        cell that failed its certification;
         ``warm_start`` (a :class:`~terramech.wheel.state.WheelState` of the
         gaps' shape, or None) starts the root finds where the table cannot.
         ``base`` (the gaps' entries of :meth:`base`, flat) names the
@@ -565,15 +775,43 @@ class WheelTable:
             codes.reshape(2, m),
             flags.reshape(2, m),
         )
+        base = self.base(shape) if base is None else base
         direct = np.flatnonzero(~flags[0])
+        if self._growth is not None and direct.size:
+            direct = self._reach(g, base, direct, out, codes, flags)
+        if not direct.size:
+            return
         K = self.mode.shape[1]
         pos = (np.log(g[direct]) - self.log_gap0) / self.step
         cell = np.floor(pos).astype(np.int64)
         inside = (cell >= 0) & (cell <= K - 2)
-        base = self.base(shape) if base is None else base
         sets = base[direct] // (K - 1)
         warm = self._warm(direct, g[direct], sets, cell, inside, shape, warm_start)
         self._direct(direct, g[direct], sets, warm, out, codes, flags)
+
+    def _reach(self, g, base, direct, out, codes, flags) -> np.ndarray:
+        """A lazy table: build the cells the gaps ``direct`` reached, look them up.
+
+        Returns:
+            The gaps still left to the direct solve (outside the grid, or in
+            a cell that failed its certification).
+        """
+        K = self.mode.shape[1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pos = (np.log(g[direct]) - self.log_gap0) / self.step
+        inside = (pos >= 0.0) & (pos < K - 1)
+        cell = np.where(inside, pos, 0.0).astype(np.int64)
+        sets = base[direct] // (K - 1)
+        unbuilt = inside & ~self._growth.built[sets, cell // LAZY_BLOCK]
+        if not unbuilt.any():
+            return direct
+        self._grow(base[direct[unbuilt]] + cell[unbuilt])
+        idx = direct[unbuilt]
+        again = _lookup.lookup(
+            g[idx], base[idx], self.log_gap0, self.step, self.columns, self.cells
+        )
+        out[:, idx], codes[:, idx], flags[:, idx] = again[:3]
+        return direct[~flags[0, direct]]
 
     def base(self, shape: tuple[int, ...]) -> np.ndarray:
         """(m,) the first flat cell of each gap's parameter set: ``set (K - 1)``.
@@ -634,17 +872,7 @@ class WheelTable:
         return WheelState(**warm)
 
     def _direct(self, idx, g, s, warm, out, codes, flags):
-        tire = Tire(**{n: np.asarray(getattr(self.tire, n))[s, 0] for n in _TIRE})
-        soil_fields = {n: np.asarray(getattr(self.soil, n))[s, 0] for n in _SOIL}
-        soil = Soil(name=self.soil.name, **soil_fields)
-        state = solve_gap(
-            g,
-            tire,
-            soil,
-            self.tire_stiffness[s, 0],
-            warm_start=warm,
-            rtol=self.rtol,
-        )
+        state = solve_gap(g, *self._sets(s), warm_start=warm, rtol=self.rtol)
         values, state_codes, converged = pack_state(state)
         out[:, idx] = values
         codes[:, idx] = state_codes
