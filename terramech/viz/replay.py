@@ -403,12 +403,12 @@ class Replay:
                         f"the web viewer bound {host}:{bound_port}, not {LOOPBACK}; "
                         "refusing to serve it."
                     )
-                wait_listening(bound_port, timeout=30.0)
-                if not guard.serving:  # listening implies mujoco called serve()
+                if not guard.wait_serving(timeout=30.0):  # through our checks
                     raise RuntimeError(
                         "the web viewer's server started without terramech's "
                         "origin checks; refusing to serve it."
                     )
+                wait_listening(bound_port, timeout=30.0)
             except BaseException:
                 with contextlib.suppress(Exception):
                     handle.close()

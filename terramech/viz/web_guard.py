@@ -68,8 +68,7 @@ def check_port_free(port: int) -> None:
 def wait_listening(port: int, timeout: float) -> None:
     """Return once the server accepts connections on 127.0.0.1:port.
 
-    The socket is bound before the server thread listens on it; the address
-    is printed only once a browser can connect.
+    The address is printed only once a browser can connect.
     """
     import socket
 
@@ -128,6 +127,7 @@ class Guard:
         self.token = secrets.token_urlsafe(24)
         self.port = 0  # set when the server starts, from its socket
         self.serving = False
+        self._serving = threading.Event()
         self._bound = threading.Event()
         self._address: tuple = ("", 0)
         self._busy = 0
@@ -145,6 +145,14 @@ class Guard:
         """Record that the requested port was taken (ends :meth:`wait_bound`)."""
         self._busy = port
         self._bound.set()
+
+    def wait_serving(self, timeout: float) -> bool:
+        """Whether mujoco's server thread started serving through this guard.
+
+        False if it did not within ``timeout`` seconds, or did without the
+        port (then every request would be refused).
+        """
+        return self._serving.wait(timeout) and self.serving
 
     def wait_bound(self, timeout: float) -> tuple:
         """(host, port) the viewer bound; the port's InputError if it was taken."""
@@ -301,6 +309,7 @@ class Guard:
                 kwargs.get("process_response")
             )
             self.serving = bool(self.port)  # without the port, every Host fails
+            self._serving.set()
             return serve(self.handler(handler), *args, **kwargs)
 
         return guarded
@@ -344,6 +353,12 @@ def guarded_server(guard: Guard):
                     raise
                 sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
                 sock.bind((LOOPBACK, 0))  # 8080-8099 are all taken
+            # Listen at once: two sockets with SO_REUSEADDR may both bind a
+            # port while neither listens, so a replay starting beside another
+            # could bind the other's port and print an address the other
+            # answers (403: its token). Listening claims the port; the
+            # server's own listen later only sets the backlog again.
+            sock.listen(socket.SOMAXCONN)
             guard.bound(sock.getsockname())
             return sock
 

@@ -279,3 +279,29 @@ def test_busy_port_in_a_fresh_process(results, busy_port, terramech_process):
         f"terramech: error: --port {busy_port} is already in use"
     )
     assert time.monotonic() - start < 30.0  # Python and MuJoCo start, then one check
+
+
+def test_a_port_bound_for_a_viewer_is_claimed_at_once():
+    """Two sockets with SO_REUSEADDR may both bind a port while neither
+    listens: a replay starting beside another could bind the other's port
+    and print an address the other answers (its token: 403; a flaky test
+    once). The viewer's socket listens as soon as it is bound, so a second
+    bind of its port fails and mujoco's scan moves on to the next port."""
+    from mujoco.studio.web import web_server
+
+    from terramech.viz.web_guard import Guard, guarded_server
+
+    with guarded_server(Guard()):
+        first = web_server.bind_public_socket("::", 0)
+    try:
+        port = first.getsockname()[1]
+        rival = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        rival.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        with rival, pytest.raises(OSError):  # EADDRINUSE: the port is claimed
+            rival.bind((LOOPBACK, port))
+        with guarded_server(Guard()):
+            second = web_server.bind_public_socket("::", 0)
+        with second:
+            assert second.getsockname()[1] != port
+    finally:
+        first.close()
