@@ -224,7 +224,7 @@ def _stacked_ground(grounds: Sequence[Ground]) -> Ground:
     )  # fmt: skip
 
 
-def _models(copies: Sequence[Copy]) -> list[mujoco.MjModel]:
+def _models(copies: Sequence[Copy]) -> tuple[list, list]:
     """A model per copy: compiled once per grid shape, then copied and edited.
 
     A copy of a compiled model with another vehicle applied
@@ -232,15 +232,24 @@ def _models(copies: Sequence[Copy]) -> list[mujoco.MjModel]:
     field and calls ``mj_setConst``) and its own heightfield written equals
     the model :func:`~terramech.vehicle.model.load_model` compiles for that
     copy.
+
+    Returns:
+        ``(models, scratch)``: per copy its model, and an ``MjData`` shared by
+        every model copied from one compiled model (their data are laid out
+        alike): the scratch of ``mj_setConst`` and of the rest placement
+        (allocating one, 0.9 MB for the car, is 0.45 ms: most of a copy's
+        setup where each copy has its own vehicle).
     """
     compiled: dict[tuple[int, int], tuple[mujoco.MjModel, Heightfield]] = {}
+    scratch_of: dict[tuple[int, int], mujoco.MjData] = {}
     # Copies on one grid with equal vehicles share one model: MuJoCo only
     # reads a model while stepping, and a study's nodes often differ in the
     # soil alone.
     shared: dict[tuple, mujoco.MjModel] = {}
-    models = []
+    models, scratch = [], []
     for c in copies:
         hf = c.heightfield
+        key = (hf.data.shape, c.run.drive != "prescribed")
         try:
             same = (id(hf), c.vehicle, c.run.timestep, c.run.integrator)
             hash(same)
@@ -248,24 +257,26 @@ def _models(copies: Sequence[Copy]) -> list[mujoco.MjModel]:
             same = None
         if same is not None and same in shared:
             models.append(shared[same])
+            scratch.append(scratch_of[key])
             continue
-        key = (hf.data.shape, c.run.drive != "prescribed")
         if key not in compiled:
             scene = "scene.xml" if c.run.drive == "prescribed" else DRIVE_SCENE
             model = load_model(c.vehicle, hf, scene=scene)
             compiled[key] = (model, hf)
+            scratch_of[key] = mujoco.MjData(model)
         else:
             base, base_hf = compiled[key]
             model = copy.copy(base)
             if hf is not base_hf:
                 _write_grid(model, hf)
-            apply_vehicle(model, c.vehicle)
+            apply_vehicle(model, c.vehicle, scratch=scratch_of[key])
         model.opt.timestep = c.run.timestep
         model.opt.integrator = _INTEGRATORS[c.run.integrator]
         models.append(model)
+        scratch.append(scratch_of[key])
         if same is not None:
             shared[same] = model
-    return models
+    return models, scratch
 
 
 def _write_grid(model: mujoco.MjModel, hf: Heightfield) -> None:
@@ -367,7 +378,7 @@ def simulate_copies(
     steps = np.arange(0, run.n_steps + 1, every)
     time = steps * run.timestep  # equals run.times()[steps]
     travel = np.stack([c.run.travel(time) for c in copies])  # (n, T)
-    models = _models(copies)
+    models, scratch = _models(copies)
     names = CarModel.of(models[0])
     with mujoco_warnings() as seen, callbacks.no_timer():
         batch = mujoco.batch.Batch(models[0], n, nthread=nthread, persistent=True)
@@ -375,7 +386,7 @@ def simulate_copies(
         qpos, qvel = batch.bind("qpos"), batch.bind("qvel")
         counters = batch.warning  # (n, mjNWARNING, 2): lastinfo, number; live
         wheel_height, warm = rest_wheel_heights(vehicle_all, ground_all, heights[0])
-        messages = _rest(copies, models, names, wheel_height, qpos, qvel)
+        messages = _rest(copies, models, scratch, names, wheel_height, qpos, qvel)
         batch.forward(stage=_VEL)
         ruts = track_ruts(vehicle_all, ground_all, run, n)
         coupling = CarCoupling(names, vehicle_all, ground_all, warm, ruts)
@@ -533,16 +544,16 @@ def _warned(counters: np.ndarray, time: float | None, model) -> str | None:
     return warning_message(counters[:, 1], counters[:, 0], time, model)
 
 
-def _rest(copies, models, names, wheel_height, qpos, qvel) -> list[str]:
+def _rest(copies, models, scratch, names, wheel_height, qpos, qvel) -> list[str]:
     """Every copy at rest on its wheel heights (n, 4); equal copies share one placement.
 
     Each rest state goes through MuJoCo's checks as ``mj_step1`` makes them
-    before a single run's first step (``mj_checkPos``, ``mj_checkVel``).
+    before a single run's first step (``mj_checkPos``, ``mj_checkVel``), in
+    the copy's scratch data (:func:`_models`), reset first: as a fresh one.
 
     Returns:
         Per copy, the message of a rest state MuJoCo refuses, or ''.
     """
-    scratch: dict[int, mujoco.MjData] = {}
     rests: dict[tuple, tuple[np.ndarray, np.ndarray, str]] = {}
     messages = []
     for i, c in enumerate(copies):
@@ -553,18 +564,14 @@ def _rest(copies, models, names, wheel_height, qpos, qvel) -> list[str]:
         except TypeError:  # a vehicle holding arrays
             key = (i,)
         if key not in rests:
-            model = models[i]
-            data = scratch.get(id(model))
-            if data is None:
-                data = scratch[id(model)] = mujoco.MjData(model)
+            model, data = models[i], scratch[i]
+            mujoco.mj_resetData(model, data)
             set_rest(model, data, names, c.vehicle, target)
             state = (data.qpos.copy(), data.qvel.copy())
             mujoco.mj_checkPos(model, data)
             mujoco.mj_checkVel(model, data)
             w = data.warning
             message = warning_message(w.number, w.lastinfo, 0.0, model) or ""
-            if message:
-                mujoco.mj_resetData(model, data)  # clears the counters
             rests[key] = (*state, message)
         qpos[i], qvel[i], message = rests[key]
         messages.append(message)
@@ -618,7 +625,7 @@ def _simulate_drive_copies(copies, run, every, nthread, progress) -> CopiesResul
         )
     steps = np.arange(0, run.n_steps + 1, every)
     time = steps * run.timestep
-    models = _models(copies)
+    models, scratch = _models(copies)
     names, drive = CarModel.of(models[0]), DriveModel.of(models[0])
     with mujoco_warnings() as seen, callbacks.no_timer():
         batch = mujoco.batch.Batch(models[0], n, nthread=nthread, persistent=True)
@@ -628,7 +635,8 @@ def _simulate_drive_copies(copies, run, every, nthread, progress) -> CopiesResul
         counters = batch.warning
         messages = []
         for i, c in enumerate(copies):  # rest, speed and controls, per copy
-            data = mujoco.MjData(models[i])
+            data = scratch[i]
+            mujoco.mj_resetData(models[i], data)  # as a fresh one
             place_drive(models[i], data, names, drive, c.vehicle, c.ground, c.run,
                         c.heightfield)  # fmt: skip
             qpos[i], qvel[i], ctrl[i] = data.qpos, data.qvel, data.ctrl

@@ -117,7 +117,9 @@ def _scalar(vehicle: Vehicle, name: str) -> float:
     return float(value)
 
 
-def apply_vehicle(model: mujoco.MjModel, vehicle: Vehicle) -> None:
+def apply_vehicle(
+    model: mujoco.MjModel, vehicle: Vehicle, scratch: mujoco.MjData | None = None
+) -> None:
     """Write a vehicle into a compiled model of ``mjcf/car.xml``, by name.
 
     Sets the chassis mass to ``m2 + W_load`` (the cargo is a point mass at the
@@ -133,10 +135,13 @@ def apply_vehicle(model: mujoco.MjModel, vehicle: Vehicle) -> None:
         model: a model compiled from ``car.xml`` or ``scene.xml`` (modified in
             place).
         vehicle: the vehicle; every field must be a number.
+        scratch: an ``MjData`` of this model or of another copy of the same
+            compiled model, reset and used for ``mj_setConst`` (allocating a
+            fresh one is most of this function's 0.8 ms); None: a fresh one.
 
     Raises:
-        ValueError: if a field is an array, or the model lacks an element of
-            ``car.xml``.
+        ValueError: if a field is an array, the model lacks an element of
+            ``car.xml``, or ``scratch`` is laid out for another model.
     """
     for name in params(Vehicle):
         _scalar(vehicle, name)
@@ -165,7 +170,28 @@ def apply_vehicle(model: mujoco.MjModel, vehicle: Vehicle) -> None:
         J = float(vehicle.wheel_inertia)
         for wheel in wheels:  # axisymmetric about the axle: J/2 about the others
             wheel.inertia[:] = [0.5 * J, J, 0.5 * J]
-    mujoco.mj_setConst(model, mujoco.MjData(model))
+    if scratch is None:
+        scratch = mujoco.MjData(model)
+    else:
+        _check_scratch(model, scratch)
+        mujoco.mj_resetData(model, scratch)  # as a fresh one
+    mujoco.mj_setConst(model, scratch)
+
+
+def _check_scratch(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """Refuse an ``MjData`` whose arrays are not laid out for ``model``."""
+    shapes = {
+        "qpos": (model.nq,), "qvel": (model.nv,), "xpos": (model.nbody, 3),
+        "ctrl": (model.nu,), "userdata": (model.nuserdata,),
+        "mocap_pos": (model.nmocap, 3), "geom_xpos": (model.ngeom, 3),
+    }  # fmt: skip
+    wrong = [k for k, shape in shapes.items() if getattr(data, k).shape != shape]
+    if wrong or data.narena != model.narena:
+        raise InputError(
+            "scratch",
+            f"is an MjData of another model ({', '.join(wrong) or 'arena'} "
+            "differ); give one made from this model or a copy of it, or None.",
+        )
 
 
 def _has_joint(model: mujoco.MjModel, name: str) -> bool:

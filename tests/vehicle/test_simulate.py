@@ -365,3 +365,39 @@ def test_copies_refuse_rk4_where_the_coupling_cannot_run_in_c():
     soil = Copy(c.heightfield, LIGHT, SoilGround(), run)
     with pytest.raises(ValueError, match=r"compiled = False cannot run RK4"):
         simulate_copies([soil], compiled=False)
+
+
+def test_copies_of_different_vehicles_equal_their_single_runs():
+    """Each copy has its own model (its own masses and springs), all of them
+    set up in one shared scratch MjData (mj_setConst, the rest placement),
+    reset before each use: as a fresh one, so each copy is its single run."""
+    from terramech.vehicle.batch import Copy, simulate_copies
+
+    run = Run(speed=20.0, duration=0.2)
+    vehicles = [Vehicle(damper="mr", cargo_mass=m) for m in (2000.0, 0.0, 900.0)]
+    hf = run_heightfield(Sinusoidal(), vehicles[0], run)
+    ground = SoilGround()
+    batch = simulate_copies([Copy(hf, v, ground, run) for v in vehicles])
+    for i, v in enumerate(vehicles):
+        alone = simulate(hf, vehicle=v, ground=ground, run=run)
+        np.testing.assert_array_equal(batch.heave[i], alone.heave)
+        np.testing.assert_array_equal(batch.wheel["load"][i], alone.wheel.load)
+
+
+def test_a_scratch_data_of_another_model_is_refused():
+    from terramech import mjcf
+    from terramech.errors import InputError
+    from terramech.vehicle.model import apply_vehicle
+
+    car = mujoco.MjModel.from_xml_path(str(mjcf.path("car.xml")))
+    other = mujoco.MjData(mujoco.MjModel.from_xml_path(str(mjcf.path("car_drive.xml"))))
+    with pytest.raises(InputError, match="scratch is an MjData of another model"):
+        apply_vehicle(car, Vehicle(), scratch=other)
+    fresh, reused = (mujoco.MjModel.from_xml_path(str(mjcf.path("car.xml")))
+                     for _ in range(2))  # fmt: skip
+    scratch = mujoco.MjData(reused)
+    mujoco.mj_step(reused, scratch)  # a used scratch: reset before mj_setConst
+    apply_vehicle(fresh, Vehicle(cargo_mass=500.0))
+    apply_vehicle(reused, Vehicle(cargo_mass=500.0), scratch=scratch)
+    for name in ("body_subtreemass", "dof_M0", "body_invweight0", "dof_invweight0"):
+        np.testing.assert_array_equal(getattr(reused, name), getattr(fresh, name))
