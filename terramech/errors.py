@@ -16,6 +16,7 @@ message.
 from __future__ import annotations
 
 import difflib
+import math
 from collections.abc import Iterable
 
 import numpy as np
@@ -103,6 +104,12 @@ def range_text(
     return f"{text} {unit}" if unit else text
 
 
+#: The types :func:`check_range` checks without numpy when they are in range
+#: (a parameter set is checked field by field: 7 us a field with numpy);
+#: everything else, and every refusal, goes through numpy as before.
+_NUMBERS = (float, int, np.float64)
+
+
 def check_range(
     name: str,
     value: ArrayLike,
@@ -138,6 +145,14 @@ def check_range(
     ...
     terramech.errors.InputError: slip must be in [0, 1]; got 1.5. Give a slip ratio.
     """
+    if type(value) in _NUMBERS:  # a plain number in range: no array operations
+        x = float(value)
+        if (
+            math.isfinite(x)
+            and (low is None or (x > low if low_open else x >= low))
+            and (high is None or (x < high if high_open else x <= high))
+        ):
+            return np.asarray(x)
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
