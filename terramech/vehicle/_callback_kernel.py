@@ -13,12 +13,13 @@ context and the number of calls so far), then does for that copy what
 2. read the wheel-centre heights from ``xipos``, form the gaps with the
    prescribed terrain heights of the step (RK4: of the stage's half step),
    look each up in the wheel table (:func:`terramech.wheel.lookup.lookup_one`,
-   the same compiled arithmetic as the Python loop's), and write the tire
-   loads into ``xfrc_applied``;
+   the same compiled arithmetic as the Python loop's);
 3. hand the wheels the table leaves to Python (a numba object-mode call
    that takes the GIL: :func:`solve_left` of the batch's context), as rare
-   as the table's fallbacks;
-4. write the MR damper's force into ``qfrc_applied``;
+   as the table's fallbacks and its first visits to a block of cells;
+4. write the tire loads as generalised forces (``J^T F``,
+   :func:`terramech.vehicle.joint_forces.add_loads`) and the MR damper's
+   force into ``qfrc_applied``;
 5. at a recorded step's first stage, write the sample (the chassis and
    slide positions, wheel heights and wheel states) into the copy's rows of
    the recorder's arrays.
@@ -43,7 +44,7 @@ import math
 
 import numpy as np
 
-from terramech.vehicle import _coupling_kernel
+from terramech.vehicle import _coupling_kernel, joint_forces
 from terramech.vehicle.run import RK4_HALF_STEPS
 from terramech.wheel import lookup
 from terramech.wheel.state import VALUE_FIELDS
@@ -72,13 +73,15 @@ CTX = (
     "ints", "ncell", "floats", "out", "codes", "flags", "z", "gaps", "mrf",
     "mrv", "rec_ptrs", "rec_index", "status",
     "warnings", "nwarn", "key", "fctx", "prev_warn", "nodes", "J", "NW",
+    "jbodies", "jdofs", "jjoints", "jhinge", "jchain", "D", "nchain", "njnt",
 )  # fmt: skip
 # The slots as constants the compiled code reads (numba freezes globals).
 (_N, _W, _F, _STAGES, _EVERY, _T, _NQ, _NV, _NBODY, _K, _MR, _S, _HEIGHTS, _BODIES,
  _DOFS, _RADIUS, _BASE, _COLUMNS, _PK, _INTS, _NCELL, _FLOATS, _OUT, _CODES, _FLAGS,
  _Z, _GAPS, _MRF, _MRV, _REC_PTRS, _REC_INDEX, _STATUS,
  _WARNINGS, _NWARN, _KEY, _FCTX, _PREV_WARN, _NODES, _J,
- _NW) = range(len(CTX))  # fmt: skip
+ _NW, _JBODIES, _JDOFS, _JJOINTS, _JHINGE, _JCHAIN, _D, _NCHAIN,
+ _NJNT) = range(len(CTX))  # fmt: skip
 
 #: A copy's row of the ``status`` array: what each column holds.
 STATUS = ("reason", "stop", "last_call", "left")
@@ -96,6 +99,7 @@ if lookup.numba is not None:
 
     lookup_one, lookup_rows = lookup.lookup_one, lookup.lookup_rows
     mr_one = _coupling_kernel.mr_one
+    add_loads = joint_forces.add_loads
     # The fields a step that is not recorded needs: the load, and the warm
     # start of a direct solve at the next step (rigid sinkage, deflection).
     _NEEDED = np.array(
@@ -180,7 +184,39 @@ if lookup.numba is not None:
                 converged[c, s, w] = flags[1, W * c + w]
 
     @numba.njit(cache=True, nogil=True)
-    def _step_copy(ud, ctx, fctx, qpos_p, qvel_p, xipos_p, xfrc_p, qfrc_p, warn_p):
+    def _forces(ctx, c, qvel_p, xipos_p, xaxis_p, xanchor_p, qfrc_p):
+        """Copy c's loads as ``J^T F`` and the MR force into ``qfrc_applied``.
+
+        The arithmetic of :meth:`~terramech.vehicle.coupling.CarCoupling.step`
+        (:func:`~terramech.vehicle.joint_forces.add_loads`, then the MR force
+        added on each slide).
+        """
+        n, W, F = ctx[_N], ctx[_W], ctx[_F]
+        nv, nbody, njnt, D = ctx[_NV], ctx[_NBODY], ctx[_NJNT], ctx[_D]
+        qfrc = numba.carray(qfrc_p, (nv,), np.float64)
+        out = numba.carray(_address(ctx[_OUT]), (F, n * W), np.float64)
+        add_loads(
+            qfrc, out[0, W * c : W * (c + 1)],
+            numba.carray(xipos_p, (nbody, 3), np.float64),
+            numba.carray(xaxis_p, (njnt, 3), np.float64),
+            numba.carray(xanchor_p, (njnt, 3), np.float64),
+            numba.carray(_address(ctx[_JBODIES]), (W,), np.int64),
+            numba.carray(_address(ctx[_JDOFS]), (W, D), np.int64),
+            numba.carray(_address(ctx[_JJOINTS]), (W, D), np.int64),
+            numba.carray(_address(ctx[_JHINGE]), (W, D), np.int8),
+            numba.carray(_address(ctx[_JCHAIN]), (ctx[_NCHAIN],), np.int64),
+        )  # fmt: skip
+        if ctx[_MR]:
+            qvel = numba.carray(qvel_p, (nv,), np.float64)
+            dofs = numba.carray(_address(ctx[_DOFS]), (W,), np.int64)
+            mrf = numba.carray(_address(ctx[_MRF]), (n,), np.float64)
+            mrv = numba.carray(_address(ctx[_MRV]), (n,), np.float64)
+            for w in range(W):
+                qfrc[dofs[w]] += mr_one(qvel[dofs[w]], mrf[c], mrv[c])
+
+    @numba.njit(cache=True, nogil=True)
+    def _step_copy(ud, ctx, fctx, qpos_p, qvel_p, xipos_p, xaxis_p, xanchor_p,
+                   qfrc_p, warn_p):  # fmt: skip
         """One call for one copy; 1 where Python must solve wheels, else 0."""
         c = int(ud[1])
         j = int(ud[3])
@@ -207,7 +243,6 @@ if lookup.numba is not None:
         nv, nbody = ctx[_NV], ctx[_NBODY]
         qvel = numba.carray(qvel_p, (nv,), np.float64)
         xipos = numba.carray(xipos_p, (nbody, 3), np.float64)
-        xfrc = numba.carray(xfrc_p, (nbody, 6), np.float64)
         bodies = numba.carray(_address(ctx[_BODIES]), (W,), np.int64)
         dofs = numba.carray(_address(ctx[_DOFS]), (W,), np.int64)
         for w in range(W):
@@ -246,27 +281,20 @@ if lookup.numba is not None:
             if r == 2:
                 _stop(status, c, k + later, NOT_FINITE)
                 return 0
-            if r == 1:
-                n_left += 1
-            else:
-                xfrc[bodies[w], 2] = out[0, i]
-        if ctx[_MR]:
-            qfrc = numba.carray(qfrc_p, (nv,), np.float64)
-            mrf = numba.carray(_address(ctx[_MRF]), (n,), np.float64)
-            mrv = numba.carray(_address(ctx[_MRV]), (n,), np.float64)
-            for w in range(W):
-                qfrc[dofs[w]] = mr_one(qvel[dofs[w]], mrf[c], mrv[c])
-        if n_left:
+            n_left += r
+        if n_left:  # the forces once Python solved the wheels left
             status[c, 3] += n_left
             return 1
+        _forces(ctx, c, qvel_p, xipos_p, xaxis_p, xanchor_p, qfrc_p)
         if recorded:
             qpos = numba.carray(qpos_p, (ctx[_NQ],), np.float64)
             _record(ctx, c, k, qpos, out, codes, flags, z)
         return 0
 
     @numba.njit(cache=True, nogil=True)
-    def _after_python(ud, ctx, qpos_p, xipos_p, xfrc_p, solved):
-        """Write the loads Python solved; stop the copy where it failed."""
+    def _after_python(ud, ctx, qpos_p, qvel_p, xipos_p, xaxis_p, xanchor_p, qfrc_p,
+                      solved):  # fmt: skip
+        """Write the forces once Python solved; stop the copy where it failed."""
         c = int(ud[1])
         j = int(ud[3]) - 1
         n, W, F, S = ctx[_N], ctx[_W], ctx[_F], ctx[_STAGES]
@@ -277,14 +305,11 @@ if lookup.numba is not None:
             reason = FAILED if solved == 1 else ERROR
             _stop(status, c, k + (1 if stage > 0 else 0), reason)
             return
-        xfrc = numba.carray(xfrc_p, (ctx[_NBODY], 6), np.float64)
-        bodies = numba.carray(_address(ctx[_BODIES]), (W,), np.int64)
         out = numba.carray(_address(ctx[_OUT]), (F, n * W), np.float64)
         codes = numba.carray(_address(ctx[_CODES]), (2, n * W), np.int8)
         flags = numba.carray(_address(ctx[_FLAGS]), (2, n * W), np.bool_)
         z = numba.carray(_address(ctx[_Z]), (n, W), np.float64)
-        for w in range(W):
-            xfrc[bodies[w], 2] = out[0, W * c + w]
+        _forces(ctx, c, qvel_p, xipos_p, xaxis_p, xanchor_p, qfrc_p)
         if stage == 0:
             qpos = numba.carray(qpos_p, (ctx[_NQ],), np.float64)
             _record(ctx, c, k, qpos, out, codes, flags, z)
@@ -320,7 +345,8 @@ if lookup.numba is not None:
         nud_offset = layout.nuserdata
         off = layout.offset
         ud_o, qpos_o, qvel_o = off("userdata"), off("qpos"), off("qvel")
-        xipos_o, xfrc_o, qfrc_o = off("xipos"), off("xfrc_applied"), off("qfrc_applied")
+        xipos_o, qfrc_o = off("xipos"), off("qfrc_applied")
+        xaxis_o, xanchor_o = off("xaxis"), off("xanchor")
         warn_o = layout.warning
         nud = len(USERDATA)
 
@@ -334,13 +360,15 @@ if lookup.numba is not None:
             ctx = numba.carray(_address(int(ud[2])), (len(CTX),), np.int64)
             fctx = numba.carray(_address(ctx[_FCTX]), (2,), np.float64)
             qpos_p, xipos_p = _pointer_at(d, qpos_o), _pointer_at(d, xipos_o)
-            xfrc_p, qvel_p = _pointer_at(d, xfrc_o), _pointer_at(d, qvel_o)
-            qfrc_p, warn_p = _pointer_at(d, qfrc_o), _offset(d, warn_o)
-            left = _step_copy(ud, ctx, fctx, qpos_p, qvel_p, xipos_p, xfrc_p,
-                              qfrc_p, warn_p)  # fmt: skip
+            qvel_p, qfrc_p = _pointer_at(d, qvel_o), _pointer_at(d, qfrc_o)
+            xaxis_p, xanchor_p = _pointer_at(d, xaxis_o), _pointer_at(d, xanchor_o)
+            warn_p = _offset(d, warn_o)
+            left = _step_copy(ud, ctx, fctx, qpos_p, qvel_p, xipos_p, xaxis_p,
+                              xanchor_p, qfrc_p, warn_p)  # fmt: skip
             if left:
                 solved = _python(ctx[_KEY], int(ud[1]))
-                _after_python(ud, ctx, qpos_p, xipos_p, xfrc_p, solved)
+                _after_python(ud, ctx, qpos_p, qvel_p, xipos_p, xaxis_p, xanchor_p,
+                              qfrc_p, solved)  # fmt: skip
 
         # Cached on disk per set of offsets (numba keys a closure's cache
         # entry by the values it closes over).

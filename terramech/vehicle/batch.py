@@ -73,6 +73,7 @@ from terramech.vehicle.drive import (
     recorded_sample,
     sample_kinematics,
 )
+from terramech.vehicle.joint_forces import LoadJacobian
 from terramech.vehicle.model import (
     CarModel,
     apply_vehicle,
@@ -389,7 +390,8 @@ def simulate_copies(
         messages = _rest(copies, models, scratch, names, wheel_height, qpos, qvel)
         batch.forward(stage=_VEL)
         ruts = track_ruts(vehicle_all, ground_all, run, n)
-        coupling = CarCoupling(names, vehicle_all, ground_all, warm, ruts)
+        jacobian = LoadJacobian.of(models[0], names.wheel_bodies)
+        coupling = CarCoupling(names, vehicle_all, ground_all, warm, ruts, jacobian)
         in_c = _in_c(coupling, run.integrator, compiled)
         rec = Recorder(names, n, steps.size, RECORDED_FIELDS)
         running = np.array([not m for m in messages])
@@ -431,6 +433,7 @@ def _run_loop(batch, models, coupling, heights, every, timestep, running, messag
     n_steps = heights.shape[0] - 1
     qpos, qvel, xipos = batch.bind("qpos"), batch.bind("qvel"), batch.bind("xipos")
     xfrc, qfrc = batch.bind("xfrc_applied"), batch.bind("qfrc_applied")
+    xaxis, xanchor = batch.bind("xaxis"), batch.bind("xanchor")
     counters = batch.warning
     n_valid = np.zeros(n, dtype=int)
     active = None if running.all() else np.flatnonzero(running)
@@ -444,7 +447,8 @@ def _run_loop(batch, models, coupling, heights, every, timestep, running, messag
             break
         step = coupling.step(xipos, qvel, heights[k], xfrc, qfrc,
                              None if active is None else running,
-                             time=k * timestep)  # fmt: skip
+                             time=k * timestep, xaxis=xaxis,
+                             xanchor=xanchor)  # fmt: skip
         if not step.sound:
             bad = running & step.failed()
             for i in np.flatnonzero(bad):

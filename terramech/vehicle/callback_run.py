@@ -58,8 +58,9 @@ STRETCHES = 100
 def applies(coupling: CarCoupling) -> bool:
     """Whether a batch with this coupling can run in C.
 
-    It needs numba (not switched off), a tabulated soil and virgin soil (no
-    ruts: their memory is kept in Python).
+    It needs numba (not switched off), a tabulated soil, virgin soil (no
+    ruts: their memory is kept in Python) and the wheels' joint chains (the
+    loads go into ``qfrc_applied`` as ``J^T F``).
     """
     wheels = coupling.wheels
     return (
@@ -67,6 +68,7 @@ def applies(coupling: CarCoupling) -> bool:
         and wheels.table is not None
         and wheels.compiled
         and coupling.ruts is None
+        and coupling.jacobian is not None
     )
 
 
@@ -138,6 +140,12 @@ class CallbackBatch:
             "warnings": np.zeros((n, warnings.shape[1], 2), dtype=np.int32),
             "fctx": np.array([log_gap0, step], dtype=float),
             "prev_warn": np.ascontiguousarray(warnings, dtype=np.int32),
+            # the loads as J^T F: the wheels' joint chains
+            "jbodies": np.ascontiguousarray(coupling.jacobian.bodies),
+            "jdofs": np.ascontiguousarray(coupling.jacobian.dofs),
+            "jjoints": np.ascontiguousarray(coupling.jacobian.joints),
+            "jhinge": np.ascontiguousarray(coupling.jacobian.hinge),
+            "jchain": np.ascontiguousarray(coupling.jacobian.chain),
         }
         self.arrays = keep
         self.status, self.errors = keep["status"], []
@@ -148,6 +156,8 @@ class CallbackBatch:
             "K": cells.n_points, "mr": int(mr), "S": S, "PK": columns.shape[1],
             "ncell": cells.ints.shape[1], "nwarn": warnings.shape[1], "key": self.key,
             "J": max(1, cells.nodes.shape[0]), "NW": 8 + F,
+            "D": coupling.jacobian.dofs.shape[1],
+            "nchain": coupling.jacobian.chain.size, "njnt": model.njnt,
         }  # fmt: skip
         ctx = np.zeros(len(kernel.CTX), dtype=np.int64)
         for i, name in enumerate(kernel.CTX):

@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike
 
 from terramech.errors import InputError
 from terramech.vehicle import _coupling_kernel
+from terramech.vehicle.joint_forces import LoadJacobian
 from terramech.vehicle.model import CarModel
 from terramech.vehicle.params import Vehicle
 from terramech.vehicle.result import failure_message, not_finite_message
@@ -372,10 +373,17 @@ class CarCoupling:
         ruts: the soil's memory of the wheels' passes
             (:class:`~terramech.vehicle.ruts.TrackRuts`), or None: every wheel
             on virgin soil.
+        jacobian: the wheels' joint chains
+            (:class:`~terramech.vehicle.joint_forces.LoadJacobian`), or None.
+            With it, and the joints' frames given to :meth:`step`, the tire
+            loads go into ``qfrc_applied`` as ``J^T F`` instead of into
+            ``xfrc_applied`` (MuJoCo's own projection of them costs a sixth
+            of its step): what every run of the car does.
 
     Attributes:
         wheels: the :class:`WheelSoilCoupling`.
         ruts: as given.
+        jacobian: as given.
     """
 
     def __init__(
@@ -385,8 +393,10 @@ class CarCoupling:
         ground: Ground,
         warm_start: WheelState | None = None,
         ruts: TrackRuts | None = None,
+        jacobian: LoadJacobian | None = None,
     ):
         self.names, self.vehicle, self.ruts = names, vehicle, ruts
+        self.jacobian = jacobian
         k1 = np.asarray(vehicle.tire_stiffness, dtype=float)[..., None]
         self.wheels = WheelSoilCoupling(
             ground, k1, names.wheel_bodies, names.slide_dofs, warm_start=warm_start
@@ -394,7 +404,7 @@ class CarCoupling:
         self._mr = vehicle.damper != "linear"
 
     def step(self, xipos, qvel, terrain_height, xfrc, qfrc, active=None, *,
-             time=None, commit=True):  # fmt: skip
+             time=None, commit=True, xaxis=None, xanchor=None):  # fmt: skip
         """One step (see :meth:`WheelSoilCoupling.step`); MR forces into ``qfrc``.
 
         Args:
@@ -408,6 +418,12 @@ class CarCoupling:
                 their tracks (ignored without).
             commit: with ruts, keep the compaction the wheels leave as the
                 next sample (False for RK4's inner stages).
+            xaxis: (n, njnt, 3) the joints' world axes: with
+                :attr:`jacobian` and ``xanchor``, the loads go into ``qfrc``
+                (its wheels' chains set to ``J^T F``, the MR force added) and
+                the wheels' vertical forces in ``xfrc`` stay zero. Without
+                them, into ``xfrc``.
+            xanchor: (n, njnt, 3) the joints' world anchors [m].
 
         Returns:
             The :class:`CouplingStep`.
@@ -420,6 +436,10 @@ class CarCoupling:
             step = self.wheels.step(xipos, qvel, terrain_height, xfrc, active, zu)
             if commit:
                 ruts.record(zu, step.values[_SINKAGE], step.values[0])
+        joints = self.jacobian is not None and xaxis is not None
+        if joints:  # the loads as generalised forces: J^T F
+            xfrc[:, self.names.wheel_bodies, 2] = 0.0
+            self.jacobian.apply(qfrc, step.values[0], xipos, xaxis, xanchor)
         if self._mr:
             rate = qvel[:, self.names.slide_dofs]
             if step.finite is not None or active is not None:
@@ -429,7 +449,11 @@ class CarCoupling:
                 if active is not None:
                     keep &= active
                 rate = np.where(keep[:, None], rate, 0.0)
-            qfrc[:, self.names.slide_dofs] = slide_force(self.vehicle, rate)
+            force = slide_force(self.vehicle, rate)
+            if joints:
+                qfrc[:, self.names.slide_dofs] += force
+            else:
+                qfrc[:, self.names.slide_dofs] = force
         return step
 
 

@@ -26,7 +26,10 @@ from terramech.errors import InputError
 __all__ = ["POINTER_FIELDS", "Layout", "layout"]
 
 #: The ``mjData`` pointer fields a callback reads.
-POINTER_FIELDS = ("qpos", "qvel", "xipos", "xfrc_applied", "qfrc_applied", "userdata")
+POINTER_FIELDS = (
+    "qpos", "qvel", "xipos", "xaxis", "xanchor", "xfrc_applied", "qfrc_applied",
+    "userdata",
+)  # fmt: skip
 
 # Two probe models: distinct sizes make every looked-for value unique.
 _PROBE = """<mujoco><size nuserdata="{nud}"/><worldbody>{bodies}</worldbody></mujoco>"""

@@ -53,6 +53,7 @@ from numpy.typing import ArrayLike
 from terramech import callbacks
 from terramech.errors import InputError
 from terramech.vehicle.coupling import CarCoupling
+from terramech.vehicle.joint_forces import LoadJacobian
 from terramech.vehicle.model import (
     CarModel,
     load_model,
@@ -294,7 +295,9 @@ def simulate(
 
     recorder = Recorder(names, 1, run.n_steps + 1, _ALL_FIELDS)
     ruts = track_ruts(vehicle, ground, run, 1)
-    hook = _CarStep(CarCoupling(names, vehicle, ground, warm, ruts), data, recorder)
+    jacobian = LoadJacobian.of(model, names.wheel_bodies)
+    coupling = CarCoupling(names, vehicle, ground, warm, ruts, jacobian)
+    hook = _CarStep(coupling, data, recorder)
     with mujoco_warnings() as seen, callbacks.no_timer():
         if run.integrator == "euler":
             message = _run_euler(model, data, hook, heights, run.n_steps, seen)
@@ -324,6 +327,7 @@ class _CarStep:
         self.coupling, self.recorder = coupling, recorder
         self.xipos, self.qvel = data.xipos[None], data.qvel[None]
         self.xfrc, self.qfrc = data.xfrc_applied[None], data.qfrc_applied[None]
+        self.xaxis, self.xanchor = data.xaxis[None], data.xanchor[None]
         self.qpos = data.qpos[None]
 
     def __call__(self, data, h: np.ndarray, record: bool, time: float) -> str | None:
@@ -334,7 +338,7 @@ class _CarStep:
         """
         step = self.coupling.step(
             self.xipos, self.qvel, h[None, :], self.xfrc, self.qfrc,
-            time=time, commit=record,
+            time=time, commit=record, xaxis=self.xaxis, xanchor=self.xanchor,
         )  # fmt: skip
         if not step.sound:
             message = step.message(0, float(data.time))
@@ -473,7 +477,9 @@ def coupled_control(
             "is not kept by coupled_control (it records nothing, and a rut is the "
             "record of the wheels' passes). Use simulate, or a ground without ruts.",
         )
-    hook = _CarStep(CarCoupling(names, vehicle, ground, warm0[None]), data, None)
+    jacobian = LoadJacobian.of(model, names.wheel_bodies)
+    coupling = CarCoupling(names, vehicle, ground, warm0[None], jacobian=jacobian)
+    hook = _CarStep(coupling, data, None)
 
     def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
         x = run.travel(d.time)

@@ -152,7 +152,11 @@ def test_hook_equals_per_copy_calls_exactly():
 
 
 def test_batch_of_copies_equals_simulate_bit_for_bit():
-    """The hook drives mujoco.batch (stage=mjSTAGE_VEL) exactly like simulate."""
+    """The hook drives mujoco.batch (stage=mjSTAGE_VEL) exactly like simulate:
+    the tire loads as generalised forces (J^T F, LoadJacobian), the MR force
+    added on the slides."""
+    from terramech.vehicle.joint_forces import LoadJacobian
+
     vehicle, ground = Vehicle(damper="mr"), SoilGround()
     runs = [Run(speed=20.0, duration=0.1, start_x=x) for x in (0.0, 3.0, 7.5)]
     hf = run_heightfield(
@@ -166,7 +170,9 @@ def test_batch_of_copies_equals_simulate_bit_for_bit():
     names = CarModel.of(model)
     batch = mujoco.batch.Batch(model, len(runs), nthread=1, persistent=True)
     qpos, qvel = batch.bind("qpos"), batch.bind("qvel")
-    xfrc, qfrc = batch.bind("xfrc_applied"), batch.bind("qfrc_applied")
+    qfrc = batch.bind("qfrc_applied")
+    xaxis, xanchor = batch.bind("xaxis"), batch.bind("xanchor")
+    jacobian = LoadJacobian.of(model, names.wheel_bodies)
     heights = np.stack([wheel_terrain_heights(hf, vehicle, r) for r in runs], axis=1)
     data = mujoco.MjData(model)
     gap0, rest = ground.rest_gap(
@@ -185,8 +191,8 @@ def test_batch_of_copies_equals_simulate_bit_for_bit():
         z, rate = xipos[:, names.wheel_bodies, 2], qvel[:, names.slide_dofs]
         hook = coupling_forces(ground, vehicle, heights[k], z, rate, warm)
         warm = hook.state
-        xfrc[:, names.wheel_bodies, 2] = hook.wheel_force
-        qfrc[:, names.slide_dofs] = hook.slide_force
+        jacobian.apply(qfrc, hook.wheel_force, xipos, xaxis, xanchor)
+        qfrc[:, names.slide_dofs] += hook.slide_force
         heave.append(qpos[:, :3].copy())
         if k < runs[0].n_steps:
             batch.step(stage=mujoco.mjtStage.mjSTAGE_VEL)
