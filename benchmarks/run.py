@@ -535,12 +535,16 @@ def bench_dask(nodes: int, duration: float, workers: int) -> dict[str, float]:
     """A study of many nodes on a local dask cluster: what is not running nodes.
 
     A Monte Carlo study of ``nodes`` short runs (uncertain cargo: one wheel
-    table for all) in chunks of the default size,
+    table for all) in lock-step batches of the default size, as many to a
+    task as :func:`~terramech.study.runner.batches_per_task` puts there,
     on a local cluster of ``workers`` single-threaded processes, with an
     output folder (each worker saves its chunks there and sends back only
     the path). ``dask_overhead_share`` is the share of the workers' time
     not spent running chunks, ``1 - (summed chunk run time) / (wall x
-    workers)``, the cluster's start not counted: it holds the scheduler's
+    workers)``, the cluster's start not counted (nor the workers' first
+    import of terramech and load of its compiled kernels,
+    ``dask_worker_warm_s``, made before the study as the workers of a
+    cluster kept for many studies have made it): it holds the scheduler's
     per-task cost, the chunk files, the tail where fewer chunks than
     workers are left, and the parent's loading and statistics (which share
     the machine's CPUs with the workers). ``dask_task_ms`` is the round
@@ -552,7 +556,8 @@ def bench_dask(nodes: int, duration: float, workers: int) -> dict[str, float]:
 
     from terramech.scenario import parse_scenario
     from terramech.study.executors import DaskExecutor
-    from terramech.study.runner import DEFAULT_CHUNK_SIZE, run_study
+    from terramech.study.nodes import run_nodes
+    from terramech.study.runner import DEFAULT_CHUNK_SIZE, batches_per_task, run_study
 
     text = _DASK_STUDY.format(duration=duration, samples=nodes)
     scenario = parse_scenario(text)
@@ -560,21 +565,39 @@ def bench_dask(nodes: int, duration: float, workers: int) -> dict[str, float]:
     with DaskExecutor(workers=workers) as ex, tempfile.TemporaryDirectory() as out:
         started = time.perf_counter() - start
         ex.client.submit(abs, 0, pure=False).result()  # warm
+        # Each worker imports terramech and loads its compiled kernels once
+        # (1-2 s), as the workers of a cluster kept for many studies have:
+        # the workers' start, counted with the cluster's, not the study's.
+        t0 = time.perf_counter()
+        ex.client.run(run_nodes, scenario, [{}])
+        warmed = time.perf_counter() - t0
         t0 = time.perf_counter()
         empty = 200
         for f in [ex.client.submit(abs, -k, pure=False) for k in range(empty)]:
             f.result()
         task = (time.perf_counter() - t0) / empty
+        sent, send = [], ex.map
+
+        def counted(fn, jobs, progress=None):
+            jobs = list(jobs)
+            sent.append(len(jobs))
+            return send(fn, jobs, progress)
+
+        ex.map = counted  # the tasks the study sends
         t0 = time.perf_counter()
         study = run_study(scenario, out, executor=ex)
         wall = time.perf_counter() - t0
-    tasks = -(-(nodes + 1) // DEFAULT_CHUNK_SIZE)
+    tasks = sum(sent)
+    per_task = batches_per_task(nodes, DEFAULT_CHUNK_SIZE, scenario.run.n_steps,
+                                workers)  # fmt: skip
     compute = study.compute_time_s
     return {
         "dask_nodes": nodes,
         "dask_workers": workers,
         "dask_tasks": tasks,
+        "dask_batches_per_task": per_task,
         "dask_cluster_start_s": started,
+        "dask_worker_warm_s": warmed,
         "dask_wall_s": wall,
         "dask_compute_s": compute,
         "dask_overhead_share": 1.0 - compute / (wall * workers),

@@ -68,6 +68,11 @@ class Executor:
     #: has each chunk saved by its worker and only the file's path sent back.
     ships_results = False
 
+    @property
+    def slots(self) -> int:
+        """Jobs it runs at once (worker processes or threads)."""
+        return 1
+
     def map(
         self, fn: Callable, jobs: Sequence, progress: Progress | None = None
     ) -> Iterator[tuple[int, object]]:
@@ -151,6 +156,10 @@ class ProcessExecutor(Executor):
         self.description = f"{workers} local processes"
         self.ships_results = True
         self._pool: ProcessPoolExecutor | None = None
+
+    @property
+    def slots(self) -> int:  # noqa: D102
+        return self.workers
 
     def map(self, fn, jobs, progress=None):  # noqa: D102
         del progress  # a worker cannot report from inside a job
@@ -254,6 +263,10 @@ class DaskExecutor(Executor):
     IN_FLIGHT_PER_THREAD = 4
 
     ships_results = True
+
+    @property
+    def slots(self) -> int:  # noqa: D102
+        return sum(self.client.nthreads().values()) or 1
 
     def map(self, fn, jobs, progress=None):  # noqa: D102
         from dask.distributed import as_completed as dask_completed

@@ -173,6 +173,9 @@ class ChunkJob:
         threads: MuJoCo's batch threads in the worker.
         save_to: where the worker saves the chunk's arrays (and returns a
             :class:`ChunkReceipt`), or None to return them.
+        batches: the sizes of the lock-step batches the chunk runs one
+            after another (the same numbers: a node's run does not depend on
+            its batch); None: one batch of all its nodes.
     """
 
     scenario: Scenario
@@ -181,6 +184,7 @@ class ChunkJob:
     every: int
     threads: int = 1
     save_to: ChunkFile | None = None
+    batches: tuple[int, ...] | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,11 +225,24 @@ def run_chunk(job: ChunkJob, progress=None) -> dict[str, np.ndarray] | ChunkRece
         not back through the executor).
     """
     start = time.perf_counter()
-    arrays = run_nodes(
-        job.scenario, job.values, every=job.every, progress=progress,
-        threads=job.threads,
-    )  # fmt: skip
     m = len(job.values)
+    sizes = (m,) if job.batches is None else job.batches
+    if sum(sizes) != m:
+        raise ValueError(f"a chunk of {m} nodes cut into batches of {sizes}")
+    parts, first = [], 0
+    for n in sizes:
+        part, report = job.values[first : first + n], None
+        if progress is not None:  # the fraction of the whole chunk done
+
+            def report(f, first=first, n=n):
+                progress((first + f * n) / m)
+
+        parts.append(run_nodes(job.scenario, part, every=job.every, progress=report,
+                               threads=job.threads))  # fmt: skip
+        first += n
+    arrays = parts[0] if len(parts) == 1 else {
+        k: np.concatenate([p[k] for p in parts]) for k in parts[0]
+    }  # fmt: skip
     arrays["wall_time_s"] = np.full(m, (time.perf_counter() - start) / m)
     if job.save_to is None:
         return arrays

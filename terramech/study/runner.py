@@ -52,7 +52,9 @@ __all__ = [
     "QUANTILES",
     "QUANTILE_NAMES",
     "QUANTILE_SAMPLES",
+    "TASK_COPY_STEPS",
     "StudyResult",
+    "batches_per_task",
     "run_study",
 ]
 
@@ -253,6 +255,51 @@ def _chunks(ids: list[int], size: int) -> list[list[int]]:
     return [ids[i : i + size] for i in range(0, len(ids), size)]
 
 
+#: Copy-steps a task sent to other processes holds at least, where there
+#: are enough nodes: a chunk of 64 nodes of 5 s runs at 1 ms, about a second
+#: of work, some 300 times a dask task's round trip (3 ms).
+TASK_COPY_STEPS = 64 * 5000
+
+#: Tasks per worker a study is cut into at least (if it has the nodes): so
+#: that the last tasks' tail, when fewer are left than workers, stays short.
+TASKS_PER_SLOT = 4
+
+
+def _tasks(batches: list, k: int, slots: int) -> list[list]:
+    """The batches in tasks of ``k``, the last ``2 slots`` batches one to a task.
+
+    The short tasks at the end keep the tail short, where fewer tasks are
+    left than workers: it is one batch, not one task of ``k``.
+    """
+    if k == 1:
+        return [[b] for b in batches]
+    tail = min(len(batches), 2 * slots)
+    head = batches[: len(batches) - tail]
+    return [head[i : i + k] for i in range(0, len(head), k)] + [
+        [b] for b in batches[len(batches) - tail :]
+    ]
+
+
+def batches_per_task(n_nodes: int, chunk_size: int, n_steps: int, slots: int) -> int:
+    """Lock-step batches in one task of a study sent to ``slots`` workers.
+
+    A task holds at least :data:`TASK_COPY_STEPS` copy-steps, so that the
+    scheduler's cost per task stays under 1 % of the work even for short
+    runs (64 nodes of 0.05 s are 0.15 s of work: 2 % for dask), and the
+    study is still cut into :data:`TASKS_PER_SLOT` tasks per worker where
+    it has the nodes. 1 for runs of 5 s at 1 ms.
+
+    Args:
+        n_nodes: nodes to run.
+        chunk_size: nodes per lock-step batch.
+        n_steps: steps of each run.
+        slots: jobs the executor runs at once.
+    """
+    want = -(-TASK_COPY_STEPS // max(1, chunk_size * n_steps))
+    most = n_nodes // max(1, chunk_size * TASKS_PER_SLOT * max(1, slots))
+    return max(1, min(want, most))
+
+
 def run_study(
     scenario: Scenario,
     out: str | os.PathLike | None = None,
@@ -429,6 +476,12 @@ class _NodeRunner:
             return ChunkFile(str(checkpoints.folder), checkpoints.key,
                              local(np.array(g)))  # fmt: skip
 
+        k = 1
+        if stream:  # tasks of several batches where the runs are short
+            k = batches_per_task(len(todo), self.chunk_size, scenario.run.n_steps,
+                                 self.ex.slots)  # fmt: skip
+        tasks = _tasks(groups, k, self.ex.slots)
+        groups = [[node for g in task for node in g] for task in tasks]
         jobs = [
             ChunkJob(
                 scenario=scenario,
@@ -437,8 +490,9 @@ class _NodeRunner:
                 every=self.every,
                 threads=self.threads,
                 save_to=save_to(g),
+                batches=None if k == 1 else tuple(len(b) for b in task),
             )
-            for g in groups
+            for g, task in zip(groups, tasks, strict=True)
         ]
         bar = ProgressBar(len(batch), resumed, enabled=not self.quiet)
         finished = float(resumed)

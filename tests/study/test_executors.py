@@ -332,3 +332,70 @@ def test_progress_bar_draws_on_a_terminal_only():
         quiet.update(5, force=True)
         quiet.close()
         assert stream.getvalue() == ""
+
+
+class _ShippingInProcess(InProcessExecutor):
+    """Runs in this process but sizes tasks as for two remote workers."""
+
+    ships_results = True
+
+    def __init__(self):
+        self.jobs = []
+
+    @property
+    def slots(self) -> int:
+        return 2
+
+    def map(self, fn, jobs, progress=None):
+        self.jobs.extend(jobs)
+        return super().map(fn, jobs, progress)
+
+
+def test_batches_per_task_holds_a_seconds_work_and_four_tasks_a_worker():
+    from terramech.study.runner import TASK_COPY_STEPS, batches_per_task
+
+    # 5 s runs at 1 ms: a batch of 64 is the work of a task already.
+    assert batches_per_task(100_000, 64, 5000, 16) == 1
+    # 0.05 s runs: 100 batches would make TASK_COPY_STEPS; 10 000 nodes on
+    # 2 workers are cut into at least 8 tasks, so 19 batches a task.
+    assert -(-TASK_COPY_STEPS // (64 * 50)) == 100
+    assert batches_per_task(10_000, 64, 50, 2) == 19
+    assert batches_per_task(10_000_000, 64, 50, 2) == 100
+    assert batches_per_task(100, 64, 50, 2) == 1  # too few nodes to merge
+
+
+def test_tasks_of_several_batches_give_the_same_study(tmp_path):
+    """Short runs, shipped to workers: several lock-step batches to a task
+    (one checkpoint file each), the same numbers as one batch at a time."""
+    text = MIXED_CARGO_SHORT
+    scenario = parse_scenario(text, name="short")
+    alone = run_study(scenario, chunk_size=1)
+    executor = _ShippingInProcess()
+    shipped = run_study(scenario, executor=executor, chunk_size=1, out=tmp_path)
+    _assert_same(shipped, alone)
+    sizes = [job.batches for job in executor.jobs]
+    # 24 nodes in batches of 1 (the nominal run joins the first), 2 slots: at
+    # least 4 tasks a slot, so 3 batches a task; the last 2 x 2 batches one
+    # to a task (a short tail).
+    assert sizes == [(2, 1, 1)] + [(1, 1, 1)] * 5 + [(1, 1)] + [(1,)] * 4
+    files = sorted((tmp_path / "checkpoints").glob("chunk-*.npz"))
+    assert len(files) == len(executor.jobs) == 11
+    again = run_study(scenario, chunk_size=1, out=tmp_path)  # resumes the tasks
+    assert again.nodes_resumed == 24
+    _assert_same(again, alone)
+
+
+#: 24 Monte Carlo nodes of 0.02 s runs (cargo uncertain: a model per node).
+MIXED_CARGO_SHORT = """
+[run]
+duration = 0.02
+[uncertainty]
+method = "montecarlo"
+samples = 24
+seed = 5
+[[uncertainty.parameter]]
+name = "vehicle.cargo_mass"
+distribution = "uniform"
+low = 0.0
+high = 2000.0
+"""
