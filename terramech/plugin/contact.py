@@ -79,7 +79,9 @@ __all__ = [
 ]
 
 #: The ``MjData`` arrays a step reads and writes, by name.
-ARRAYS = ("xipos", "xmat", "xaxis", "cvel", "subtree_com", "xfrc_applied")
+ARRAYS = (
+    "xipos", "xmat", "xaxis", "xanchor", "cvel", "subtree_com", "xfrc_applied",
+)  # fmt: skip
 
 #: The rows of :attr:`ContactStep.wheel_kinematics`, by the step's names.
 WHEEL_KINEMATICS = ("slip", "spin_rate", "terrain_height")

@@ -654,7 +654,8 @@ def _simulate_drive_copies(copies, run, every, nthread, progress) -> CopiesResul
                                 copies[0].grade)  # fmt: skip
         rec = Recorder(names, n, steps.size, RECORDED_FIELDS)
         hook = DriveStep(contact, names, drive, vehicle_all, batch_arrays(batch),
-                         qpos, qvel, qfrc, rec)  # fmt: skip
+                         qpos, qvel, qfrc, rec,
+                         LoadJacobian.of(models[0], names.wheel_bodies))  # fmt: skip
         n_valid = np.zeros(n, dtype=int)
         running = np.array([not m for m in messages])
         active = None if running.all() else np.flatnonzero(running)

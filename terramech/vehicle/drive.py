@@ -42,6 +42,7 @@ from terramech.plugin.contact import (
 )
 from terramech.plugin.terrain import CopiesTerrain
 from terramech.vehicle.coupling import slide_force
+from terramech.vehicle.joint_forces import LoadJacobian
 from terramech.vehicle.mobility import OFF_TERRAIN
 from terramech.vehicle.model import CarModel, load_model, set_rest
 from terramech.vehicle.params import WHEELS, Vehicle
@@ -175,23 +176,36 @@ class DriveStep:
         arrays: the contact's (n, ...) MuJoCo arrays.
         qpos, qvel, qfrc: (n, nq), (n, nv), (n, nv) views.
         recorder: where the samples go.
+        jacobian: the wheels' joint chains
+            (:class:`~terramech.vehicle.joint_forces.LoadJacobian`), or None:
+            the contact's wrenches are moved from ``xfrc_applied`` into
+            ``qfrc_applied`` (``J^T``: MuJoCo's projection, without its cost
+            per body and step), as the paper's car's loads are.
     """
 
     def __init__(self, contact, names, drive, vehicle, arrays, qpos, qvel, qfrc,
-                 recorder):  # fmt: skip
+                 recorder, jacobian=None):  # fmt: skip
         self.contact, self.names, self.drive = contact, names, drive
         self.arrays, self.qpos, self.qvel, self.qfrc = arrays, qpos, qvel, qfrc
-        self.vehicle, self.recorder = vehicle, recorder
+        self.vehicle, self.recorder, self.jacobian = vehicle, recorder, jacobian
         self._mr = vehicle.damper != "linear"
 
     def __call__(self, active: np.ndarray | None):
         """Steps 2-3; returns the :class:`~terramech.plugin.contact.ContactStep`."""
-        step = self.contact.step(self.arrays, active)
+        a = self.arrays
+        step = self.contact.step(a, active)
+        if self.jacobian is not None:
+            self.jacobian.move_wrenches(self.qfrc, a["xfrc_applied"], a["xipos"],
+                                        a["xaxis"], a["xanchor"])  # fmt: skip
         if self._mr:
             rate = self.qvel[:, self.names.slide_dofs]
             keep = step.finite if active is None else step.finite & active
             rate = np.where(keep[:, None], rate, 0.0)
-            self.qfrc[:, self.names.slide_dofs] = slide_force(self.vehicle, rate)
+            force = slide_force(self.vehicle, rate)
+            if self.jacobian is not None:
+                self.qfrc[:, self.names.slide_dofs] += force
+            else:
+                self.qfrc[:, self.names.slide_dofs] = force
         return step
 
     def record(self, step) -> None:
@@ -290,7 +304,8 @@ def simulate_drive(
     contact = drive_contact(model, vehicle, ground, terrain_under, grade)
     views = data_arrays(data)
     hook = DriveStep(contact, names, drive, vehicle, views, data.qpos[None],
-                     data.qvel[None], data.qfrc_applied[None], recorder)  # fmt: skip
+                     data.qvel[None], data.qfrc_applied[None], recorder,
+                     LoadJacobian.of(model, names.wheel_bodies))  # fmt: skip
     message = None
     with mujoco_warnings() as seen, callbacks.no_timer():
         for k in range(run.n_steps + 1):

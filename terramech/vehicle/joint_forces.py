@@ -33,7 +33,7 @@ __all__ = ["AVAILABLE", "LoadJacobian", "add_loads"]
 AVAILABLE = lookup.IMPLEMENTATION == "numba"
 
 #: The compiled projection of one copy's loads, or None without numba.
-add_loads = _add_all = None
+add_loads = _add_all = _move_all = None
 
 _SLIDE, _HINGE = int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE)
 
@@ -137,6 +137,47 @@ class LoadJacobian:
                     arm = a[:, 2]
                 qfrc[:, dof] += np.where(on, load[:, w] * arm, 0.0)
 
+    def move_wrenches(self, qfrc, xfrc, xipos, xaxis, xanchor) -> None:
+        """Move the wheel bodies' forces and moments from ``xfrc`` into ``qfrc``.
+
+        For a contact that writes a full wrench at each wheel centre (the
+        soil plugin: the load, the drawbar pull and the torque about the
+        axle): the chains' entries of ``qfrc`` are set to ``J^T`` of the
+        wrenches (a slide gets ``a . F``, a hinge ``a . (r x F) + a . T``,
+        r from its anchor to the wheel centre), and the wheel bodies' rows
+        of ``xfrc`` are zeroed, so MuJoCo does not project them again.
+
+        Args:
+            qfrc: (n, nv) ``qfrc_applied``.
+            xfrc: (n, nbody, 6) ``xfrc_applied``.
+            xipos: (n, nbody, 3) the bodies' centres of mass [m].
+            xaxis: (n, njnt, 3) the joints' world axes.
+            xanchor: (n, njnt, 3) their world anchors [m].
+        """
+        if AVAILABLE:
+            _move_all(qfrc, xfrc, xipos, xaxis, xanchor, self.bodies, self.dofs,
+                      self.joints, self.hinge, self.chain)  # fmt: skip
+            return
+        qfrc[:, self.chain] = 0.0
+        for w, b in enumerate(self.bodies):
+            f, t, p = xfrc[:, b, :3], xfrc[:, b, 3:], xipos[:, b]
+            on = np.any(xfrc[:, b] != 0.0, axis=1)  # off the ground: nothing
+            for d in range(self.dofs.shape[1]):
+                dof, j = self.dofs[w, d], self.joints[w, d]
+                if dof < 0:
+                    break
+                a = xaxis[:, j]
+                if self.hinge[w, d]:
+                    r = p - xanchor[:, j]
+                    arm = a[:, 0] * (r[:, 1] * f[:, 2] - r[:, 2] * f[:, 1])
+                    arm += a[:, 1] * (r[:, 2] * f[:, 0] - r[:, 0] * f[:, 2])
+                    arm += a[:, 2] * (r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0])
+                    arm += a[:, 0] * t[:, 0] + a[:, 1] * t[:, 1] + a[:, 2] * t[:, 2]
+                else:
+                    arm = a[:, 0] * f[:, 0] + a[:, 1] * f[:, 1] + a[:, 2] * f[:, 2]
+                qfrc[:, dof] += np.where(on, arm, 0.0)
+        xfrc[:, self.bodies] = 0.0
+
 
 if lookup.numba is not None:
     numba = lookup.numba
@@ -172,3 +213,36 @@ if lookup.numba is not None:
         for c in range(qfrc.shape[0]):
             add_loads(qfrc[c], load[c], xipos[c], xaxis[c], xanchor[c], bodies,
                       dofs, joints, hinge, chain)  # fmt: skip
+
+    @numba.njit(cache=True, nogil=True)
+    def _move_all(qfrc, xfrc, xipos, xaxis, xanchor, bodies, dofs, joints, hinge,
+                  chain):  # fmt: skip
+        """:meth:`LoadJacobian.move_wrenches`, compiled: (n, ...) arrays."""
+        for c in range(qfrc.shape[0]):
+            for k in range(chain.size):
+                qfrc[c, chain[k]] = 0.0
+            for w in range(bodies.size):
+                b = bodies[w]
+                f0, f1, f2 = xfrc[c, b, 0], xfrc[c, b, 1], xfrc[c, b, 2]
+                t0, t1, t2 = xfrc[c, b, 3], xfrc[c, b, 4], xfrc[c, b, 5]
+                if abs(f0) + abs(f1) + abs(f2) + abs(t0) + abs(t1) + abs(t2) == 0.0:
+                    continue  # a wheel off the ground adds nothing
+                for d in range(dofs.shape[1]):
+                    dof = dofs[w, d]
+                    if dof < 0:
+                        break
+                    j = joints[w, d]
+                    a0, a1, a2 = xaxis[c, j, 0], xaxis[c, j, 1], xaxis[c, j, 2]
+                    if hinge[w, d]:
+                        r0 = xipos[c, b, 0] - xanchor[c, j, 0]
+                        r1 = xipos[c, b, 1] - xanchor[c, j, 1]
+                        r2 = xipos[c, b, 2] - xanchor[c, j, 2]
+                        arm = a0 * (r1 * f2 - r2 * f1)
+                        arm += a1 * (r2 * f0 - r0 * f2)
+                        arm += a2 * (r0 * f1 - r1 * f0)
+                        arm += a0 * t0 + a1 * t1 + a2 * t2
+                    else:
+                        arm = a0 * f0 + a1 * f1 + a2 * f2
+                    qfrc[c, dof] += arm
+                for i in range(6):
+                    xfrc[c, b, i] = 0.0

@@ -86,3 +86,35 @@ def test_a_wheel_below_a_free_joint_is_refused():
     )
     with pytest.raises(InputError, match="FREE joint above wheel body"):
         LoadJacobian.of(model, [model.body("wheel").id])
+
+
+@pytest.mark.parametrize("implementation", ["numba", "numpy"])
+def test_wrenches_moved_to_the_joints_are_mujocos_projection(monkeypatch,
+                                                             implementation):  # fmt: skip
+    """The free car's soil wrenches (a force and a moment at each wheel
+    centre): J^T into qfrc_applied, as mj_applyFT projects them, and the
+    wheel rows of xfrc_applied emptied."""
+    if implementation == "numpy":
+        monkeypatch.setattr(joint_forces, "AVAILABLE", False)
+    model = mujoco.MjModel.from_xml_path(str(mjcf.path("scene_drive.xml")))
+    names = CarModel.of(model)
+    data = mujoco.MjData(model)
+    jac = LoadJacobian.of(model, names.wheel_bodies)
+    assert jac.dofs.shape[1] == 6  # spin, slide, roll, pitch, heave, travel
+    rng = np.random.default_rng(8)
+    for _ in range(10):
+        data.qpos[:] = model.qpos0 + rng.normal(0.0, 0.08, model.nq)
+        mujoco.mj_forward(model, data)
+        xfrc = np.zeros((1, model.nbody, 6))
+        xfrc[0, names.wheel_bodies] = rng.normal(0.0, 5e3, (4, 6))
+        xfrc[0, names.wheel_bodies[1]] = 0.0  # a wheel in the air
+        theirs = np.zeros(model.nv)
+        for b in names.wheel_bodies:
+            mujoco.mj_applyFT(model, data, xfrc[0, b, :3], xfrc[0, b, 3:],
+                              data.xipos[b], b, theirs)  # fmt: skip
+        ours = np.full((1, model.nv), 7.0)
+        jac.move_wrenches(ours, xfrc, data.xipos[None], data.xaxis[None],
+                          data.xanchor[None])  # fmt: skip
+        np.testing.assert_allclose(ours[0], theirs, rtol=0,
+                                   atol=1e-12 * np.abs(theirs).max())  # fmt: skip
+        assert not xfrc.any()
