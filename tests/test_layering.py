@@ -271,17 +271,18 @@ def test_the_facade_keeps_every_public_name():
 def test_a_single_runs_plots_load_no_study_code():
     """``terramech run`` of one scenario: its plots do not load scipy.stats
     (the study plots' densities, about 1 s), the renderer or the viewers."""
-    code = (
-        "import json, sys\n"
-        "import terramech.viz\n"
-        "from terramech.viz import plot_run\n"
-        "print(json.dumps(sorted(m for m in sys.modules if m in ('scipy.stats',"
-        " 'terramech.viz.study_plots', 'terramech.viz.render',"
-        " 'terramech.viz.replay'))))\n"
-    )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True,
+    code = "import terramech.viz\nfrom terramech.viz import plot_run\n"
+    unwanted = ("scipy.stats", "terramech.viz.study_plots", "terramech.viz.render",
+                "terramech.viz.replay")  # fmt: skip
+    assert _loaded_after(code, unwanted) == []
+
+
+def _loaded_after(code: str, modules) -> list[str]:
+    """Which of ``modules`` a fresh interpreter holds after running ``code``."""
+    probe = f"{code}\nimport json, sys\nprint(json.dumps(sorted(m for m in sys.modules if m in {tuple(modules)!r})))\n"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True,
                           text=True, timeout=120, check=True)  # fmt: skip
-    assert json.loads(done.stdout) == []
+    return json.loads(done.stdout.splitlines()[-1])
 
 
 @pytest.mark.subprocess
@@ -293,15 +294,12 @@ def test_a_single_run_writes_its_results_without_xarray_or_scipy_special(tmp_pat
     scenario = tmp_path / "short.toml"
     scenario.write_text("[run]\nduration = 0.01\n")
     code = (
-        "import json, sys\n"
         "from terramech.cli import main\n"
         f"assert main(['run', {str(scenario)!r}, '--out', {str(tmp_path / 'out')!r},"
         " '--quiet']) == 0\n"
-        "print(json.dumps(sorted(m for m in sys.modules if m in ('xarray', 'pandas',"
-        " 'dask', 'distributed', 'scipy.special', 'scipy.stats'))))\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True,
-                          text=True, timeout=120, check=True)  # fmt: skip
-    assert json.loads(done.stdout) == []
+    unwanted = ("xarray", "pandas", "dask", "distributed", "scipy.special",
+                "scipy.stats")  # fmt: skip
+    assert _loaded_after(code, unwanted) == []
     assert (tmp_path / "out" / "results.nc").is_file()
     assert (tmp_path / "out" / "chassis.png").is_file()

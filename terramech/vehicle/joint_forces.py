@@ -125,17 +125,21 @@ class LoadJacobian:
         for w, b in enumerate(self.bodies):
             px, py = xipos[:, b, 0], xipos[:, b, 1]
             on = load[:, w] != 0.0  # a wheel off the ground adds nothing
-            for d in range(self.dofs.shape[1]):
-                dof, j = self.dofs[w, d], self.joints[w, d]
-                if dof < 0:
-                    break
+            for dof, j, hinge in self._links(w):
                 a = xaxis[:, j]
-                if self.hinge[w, d]:
+                if hinge:
                     anchor = xanchor[:, j]
                     arm = a[:, 0] * (py - anchor[:, 1]) - a[:, 1] * (px - anchor[:, 0])
                 else:
                     arm = a[:, 2]
                 qfrc[:, dof] += np.where(on, load[:, w] * arm, 0.0)
+
+    def _links(self, w: int):
+        """Wheel w's chain, from its own joint up: ``(dof, joint, hinge)``."""
+        for d in range(self.dofs.shape[1]):
+            if self.dofs[w, d] < 0:
+                return
+            yield int(self.dofs[w, d]), int(self.joints[w, d]), bool(self.hinge[w, d])
 
     def move_wrenches(self, qfrc, xfrc, xipos, xaxis, xanchor) -> None:
         """Move the wheel bodies' forces and moments from ``xfrc`` into ``qfrc``.
@@ -162,12 +166,9 @@ class LoadJacobian:
         for w, b in enumerate(self.bodies):
             f, t, p = xfrc[:, b, :3], xfrc[:, b, 3:], xipos[:, b]
             on = np.any(xfrc[:, b] != 0.0, axis=1)  # off the ground: nothing
-            for d in range(self.dofs.shape[1]):
-                dof, j = self.dofs[w, d], self.joints[w, d]
-                if dof < 0:
-                    break
+            for dof, j, hinge in self._links(w):
                 a = xaxis[:, j]
-                if self.hinge[w, d]:
+                if hinge:
                     r = p - xanchor[:, j]
                     arm = a[:, 0] * (r[:, 1] * f[:, 2] - r[:, 2] * f[:, 1])
                     arm += a[:, 1] * (r[:, 2] * f[:, 0] - r[:, 0] * f[:, 2])
