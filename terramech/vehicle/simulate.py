@@ -434,7 +434,8 @@ def coupled_control(
     the ``with`` block every ``mj_step(model, data)`` (and ``mj_forward``)
     computes the tire loads and MR forces from the current state at the
     control stage (:class:`~terramech.vehicle.coupling.CarCoupling`), writes
-    them into ``xfrc_applied`` and ``qfrc_applied``, and moves the carrier
+    them into ``qfrc_applied`` (the loads as ``J^T F``: ``xfrc_applied`` of
+    the wheels stays zero), and moves the carrier
     to ``x0 + v t``. The data is put at rest on the ground on entry.
 
     Limits: ``mjcb_control`` is global (one callback for every model and
