@@ -27,8 +27,9 @@ joints, so it attaches to any wheeled MuJoCo model
 (:meth:`WheelSoilCoupling.of_model`). :class:`CarCoupling` is the 7-DOF
 car's use of it: the wheel-soil coupling plus the MR damper's force on the
 suspension slides, the loads moved into ``qfrc_applied`` as ``J^T F``
-(:mod:`terramech.vehicle.joint_forces`). :func:`coupling_forces` is the same step on plain arrays
-(the wheel-centre heights given), the reference the tests hold the loops to.
+(:mod:`terramech.vehicle.joint_forces`). :func:`coupling_forces` is the
+same step on plain arrays (the wheel-centre heights given), the reference
+the tests hold the loops to.
 """
 
 from __future__ import annotations
