@@ -826,7 +826,8 @@ marks["plots"] += time.perf_counter() - t
 plots.plot_run = timed("plots", plots.plot_run)
 from terramech.cli.main import main
 with tempfile.TemporaryDirectory() as out:
-    code = main(["run", sys.argv[1], "--out", out, "--quiet"])
+    sys.argv = ["terramech", "run", sys.argv[1], "--out", out, "--quiet"]
+    code = main()  # as the command calls it
 total = time.perf_counter() - start
 print(total, marks["loop"], marks["plots"], code)
 """

@@ -21,8 +21,12 @@ _SPEC.loader.exec_module(run)
 
 
 def test_the_batch_figures_are_measured():
-    # Long enough that the extra steps outweigh the noise of the setup.
-    f = run.bench_batch(32, 0.3, 1)
+    # The coupled step is a difference of two runs' times: long enough, and
+    # the median of three, that the extra steps outweigh the noise of the
+    # setup on a busy machine (0.3 s runs measured once failed here, run
+    # beside the viewer tests, after the loads went in as J^T F: a cheaper
+    # step, a smaller difference).
+    f = run.bench_batch(32, 0.6, 3)
     for key in ("bare_step_us_per_copy", "coupled_step_us_per_copy",
                 "coupled_over_bare_step", "batched_speedup_vs_loop",
                 "coupled_run_over_bare_step"):  # fmt: skip
@@ -33,7 +37,7 @@ def test_the_batch_figures_are_measured():
     # The setup is the run's time beyond its steps at the marginal step cost:
     # a difference of two timings, so on a noisy machine it may come out 0
     # (clamped), never negative. Asserted is what it is computed from.
-    steps = run.Run(speed=20.0, duration=0.3).n_steps
+    steps = run.Run(speed=20.0, duration=0.6).n_steps
     beyond = f["coupled_run_us_per_copy_step"] - f["coupled_step_us_per_copy"]
     assert f["coupled_setup_ms_per_copy"] == pytest.approx(
         max(0.0, beyond) * steps / 1e3, rel=1e-9, abs=1e-12

@@ -182,3 +182,24 @@ def test_bad_input_one_line_exit_2(argv, expected, terramech_process):
     assert lines[0].startswith("terramech: error: ")
     assert expected in lines[0]
     assert done.stdout == ""
+
+
+def test_the_command_freezes_its_objects_for_a_quick_exit(monkeypatch, capsys):
+    """As the command (argv None) main freezes the garbage collector's
+    objects before it returns (the process ends: its exit then skips walking
+    them, 0.35 s of a short run); called with arguments (a library user, the
+    tests) it leaves the collector alone."""
+    import gc
+
+    from terramech.cli import main
+
+    gc.unfreeze()
+    try:
+        assert main(["scenarios"]) == 0
+        assert gc.get_freeze_count() == 0
+        monkeypatch.setattr("sys.argv", ["terramech", "scenarios"])
+        assert main() == 0
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()
+    assert "builtin:" in capsys.readouterr().out
