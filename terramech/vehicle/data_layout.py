@@ -27,8 +27,7 @@ __all__ = ["POINTER_FIELDS", "Layout", "layout"]
 
 #: The ``mjData`` pointer fields a callback reads.
 POINTER_FIELDS = (
-    "qpos", "qvel", "xipos", "xaxis", "xanchor", "xfrc_applied", "qfrc_applied",
-    "userdata",
+    "qpos", "qvel", "xipos", "xaxis", "xanchor", "qfrc_applied", "userdata",
 )  # fmt: skip
 
 # Two probe models: distinct sizes make every looked-for value unique.

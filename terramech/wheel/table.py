@@ -219,7 +219,8 @@ class _Growth:
             (``columns`` for ``values``).
         computed: (P, K) which grid points are solved; ok: (P, K) which of
             them converged with status OK.
-        built: (P, ceil((K - 1) / LAZY_BLOCK)) which blocks of cells are built.
+        block: cells a block holds (:data:`LAZY_BLOCK` when the table was made).
+        built: (P, ceil((K - 1) / block)) which blocks of cells are built.
         n_switches: the rows of ``switch_values`` in use.
         lock: held while cells are built (MuJoCo's threads may ask at once).
     """
@@ -229,7 +230,8 @@ class _Growth:
         self.grid, self.arrays = grid, arrays
         self.computed = np.zeros((P, K), dtype=bool)
         self.ok = np.zeros((P, K), dtype=bool)
-        self.built = np.zeros((P, -(-(K - 1) // LAZY_BLOCK)), dtype=bool)
+        self.block = LAZY_BLOCK
+        self.built = np.zeros((P, -(-(K - 1) // self.block)), dtype=bool)
         self.n_switches = 0
         self.lock = threading.Lock()
 
@@ -556,7 +558,7 @@ class WheelTable:
         g = self._growth
         if g is None:
             return np.ones(self.good.shape, dtype=bool)
-        B = LAZY_BLOCK
+        B = g.block
         return np.repeat(g.built, B, axis=1)[:, : self.good.shape[1]]
 
     def _grow(self, flat: np.ndarray) -> None:
@@ -570,7 +572,7 @@ class WheelTable:
         """
         g = self._growth
         P, K = self.mode.shape
-        n, B = K - 1, LAZY_BLOCK
+        n, B = K - 1, g.block
         with g.lock:
             sets, cell = np.divmod(np.asarray(flat, dtype=np.int64), n)
             want = np.zeros(g.built.shape, dtype=bool)
@@ -802,7 +804,8 @@ class WheelTable:
         inside = (pos >= 0.0) & (pos < K - 1)
         cell = np.where(inside, pos, 0.0).astype(np.int64)
         sets = base[direct] // (K - 1)
-        unbuilt = inside & ~self._growth.built[sets, cell // LAZY_BLOCK]
+        growth = self._growth
+        unbuilt = inside & ~growth.built[sets, cell // growth.block]
         if not unbuilt.any():
             return direct
         self._grow(base[direct[unbuilt]] + cell[unbuilt])
